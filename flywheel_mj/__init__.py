@@ -1,14 +1,12 @@
 """flywheel-mj: a flywheel (isoinertial) exercise device in MuJoCo, checked against its ODE.
 
-The offscreen OpenGL backend is chosen before anything imports ``mujoco`` (MUJOCO_GL, if
-set, is kept; otherwise egl, then osmesa, whichever loads). The public names below are
-loaded on first use, so ``import flywheel_mj`` itself stays light.
+The public names below are loaded on first use, so ``import flywheel_mj`` itself stays
+light and has no side effects: ``import mujoco`` imports it to register the device's engine
+plugins (`flywheel_mj.plugin`). The offscreen OpenGL backend (``MUJOCO_GL``) is chosen by
+the ``flywheel-mj`` command and by ``flywheel_mj.render``, not here.
 """
 
 from .lazy import lazy_exports
-from .render.gl import select_backend as _select_backend
-
-_select_backend()
 
 __version__ = "0.1.0"
 

@@ -58,6 +58,14 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--check", action="store_true",
                         help="read the video back and compare the wheel angle with the ODE; exit 1 if off")
 
+    export = sub.add_parser("export", help="the run's device as one self-contained MJCF (scene.xml)")
+    _add_run_options(export, default_out="out/export")
+
+    view = sub.add_parser("view", help="open MuJoCo's interactive viewer on the run's device")
+    view.add_argument("--config", metavar="FILE.toml", help="TOML file with [device], [workout], [simulation]")
+    view.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], dest="assignments",
+                      help="override one parameter (repeatable), e.g. --set mode=strap")
+
     validate = sub.add_parser("validate", help="cross-validate MuJoCo against the ODE reference")
     validate.add_argument("--json", metavar="FILE", help="also write the table as JSON")
     validate.add_argument("--quick", action="store_true", help="dt = 1 ms rows only, no convergence-order runs")
@@ -126,6 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     echo = print
     try:
         args = build_parser().parse_args(argv)
+        if args.command != "view":
+            # The offscreen GL backend must be chosen before anything imports mujoco (the
+            # command renders clips); a MUJOCO_GL that is set is kept. The viewer opens a
+            # window with GLFW instead.
+            from .render.gl import select_backend
+            select_backend()
         if getattr(args, "handler", None) is not None:
             return int(args.handler(args))
         if args.command == "demo":
@@ -140,6 +154,21 @@ def main(argv: list[str] | None = None) -> int:
                 return _run_and_write(config, Path(args.out), echo=echo)
             return _run_and_write(config, Path(args.out), echo=echo, video=_video_options(args),
                                   check=args.check)
+        if args.command in ("export", "view"):
+            from .config import load_config
+            from .export import SCENE_FILE, view, write_scene
+            config = load_config(args.config, args.assignments)
+            if args.command == "view":
+                view(config.device, config.sim)
+                return EXIT_OK
+            from .outputs import staged_outputs
+            out = Path(args.out)
+            with staged_outputs(out) as stage:
+                write_scene(stage, config.device, config.sim)
+            echo(f"wrote {out / SCENE_FILE} ({config.device.mode} mode, dt = {config.sim.dt:g} s, "
+                 f"{config.sim.integrator}): load it with mujoco.MjModel.from_xml_path and set "
+                 f"ctrl of {'user_force' if config.device.mode == 'strap' else 'user_torque'} each step")
+            return EXIT_OK
         if args.command == "validate":
             from .validate import run_validation
             report = run_validation(quick=args.quick, progress=lambda s: print(s, file=sys.stderr))

@@ -1,33 +1,36 @@
 """Run a device + workout in MuJoCo and return a `Trajectory`.
 
-Two paths, which give the same numbers bit for bit where both apply:
+The model is the device as its MJCF states it: no global callback is installed. The
+strap (with the yo-yo turnaround) is the `flywheel.strap` engine plugin, the user inputs
+are `flywheel.input` actuator plugins (`flywheel_mj.plugin`). Per step the driver sets
+each user actuator's ctrl and, in ``data.userdata``, how its input varies over the step:
 
-- the fast path, `mujoco.rollout` over precomputed controls (no Python call per step
-  in rigid mode), used whenever the controls of each step are known beforehand: held
-  input, and every one-stage integrator (Euler, implicitfast, discrete evaluate forces
-  once per step, at t_k, so for them continuous and held input are the same thing);
-- the plain loop around `mj_step`, used for RK4 with continuous input, where an
-  `mjcb_control` callback sets the input at each of RK4's stage times t_k, t_k + h/2,
-  t_k + h (a table evaluated once, vectorized, before the run).
+- held input, and every one-stage integrator (Euler, implicitfast, discrete evaluate
+  forces once per step, at t_k): ctrl = u(t_k), nothing else;
+- RK4 with continuous input: ctrl = u(t_k) plus the coefficients a, b of the quadratic
+  u(t_k + s) = ctrl + a·s + b·s² through u(t_k), u(t_k + h/2) and u(t_{k+1}⁻), so that
+  RK4's stages see the input at their own times (fourth order);
+- a force-velocity drive: its ω_max, evaluated by the plugin at each stage (continuous)
+  or at the step's start and held (held input).
 
-Rigid mode: the user torque acts on the axle (actuator `user_torque`), the strap carries
-no force. Strap mode: the user force acts on the handle (`user_force`) and the strap's
-tension, with the yo-yo turnaround (`flywheel_mj.strap`), is applied by an `mjcb_passive`
-callback at every stage: the turnaround makes the strap length non-linear in θ, which no
-fixed tendon expresses (the model's own tendon strap, used by the viewer and dm_control,
-has no turnaround and is switched off here).
+Every control of every step is thus known before the run, and `mujoco.rollout` serves
+every run (``fast=True``, optionally multithreaded); the plain `mj_step` loop
+(``fast=False``) gives the same numbers bit for bit. The plugins record in their state
+what the integrator applied over each step (the stage-weighted input, tension and strap
+torque), which the energy accounting uses.
 """
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 from mujoco import rollout
 
-from .model import HANDLE_SLIDE, HINGE, STRAP_ELASTICITY, USER_FORCE, USER_TORQUE, compile_model
+from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP, STRAP_LEVER_ARM, STRAP_PAID_OUT,
+                    STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_TENSION, STRAP_TORQUE, USER_FORCE,
+                    USER_TORQUE, compile_model)
 from .params import Device, ParameterError, Simulation, check_input_range
 from .profiles import PulseTrain, seed_workout
 from .trajectory import StrapTrajectory, Trajectory
@@ -43,6 +46,15 @@ INTEGRATOR_ENUM = {
 #: MuJoCo accepts (its `refsafe` clamps anything shorter), i.e. the hardest friction.
 FRICTION_TIMECONST_STEPS = 2.0
 
+#: What a rollout's control vector holds: ctrl, then userdata (the input shapes).
+CONTROL_SPEC = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_USERDATA
+STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+#: Offsets in a plugin instance's state (plugin/stage.h): the last step's stage-weighted
+#: quantities start at 2 + n for an instance accumulating n of them.
+_LAST_INPUT = 2 + 1          # flywheel.input: the applied force
+_LAST_STRAP = 2 + 2          # flywheel.strap: tension, then torque on the wheel
+
 
 class SimulationDiverged(RuntimeError):
     """MuJoCo's state became non-finite or it raised a numerical warning."""
@@ -56,25 +68,44 @@ class Layout:
     hinge_dof: int
     handle_qpos: int
     handle_dof: int
-    user_torque: int
+    user_torque: int   #: actuator id (= its ctrl address)
     user_force: int
-    strap_elasticity: int
-    nstate: int
-    state_qpos: int  # offset of qpos in the full physics state
+    nstate: int        #: size of the full physics state
+    state_qpos: int    #: offset of qpos in the full physics state
     state_qvel: int
+    state_plugin: int  #: offset of the plugin state
+    strap_state: int   #: offset of the strap instance in the plugin state
+    input_state: dict  #: actuator id → offset of its input instance in the plugin state
+    sensors: dict      #: sensor name → address in sensordata
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> "Layout":
         hinge, handle = model.joint(HINGE), model.joint(HANDLE_SLIDE)
+        before_plugin = (mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
+                         | mujoco.mjtState.mjSTATE_QVEL | mujoco.mjtState.mjSTATE_ACT
+                         | mujoco.mjtState.mjSTATE_HISTORY)
         time_size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+        actuators = {name: int(model.actuator(name).id) for name in (USER_TORQUE, USER_FORCE)}
         return cls(
             hinge_qpos=int(hinge.qposadr[0]), hinge_dof=int(hinge.dofadr[0]),
             handle_qpos=int(handle.qposadr[0]), handle_dof=int(handle.dofadr[0]),
-            user_torque=int(model.actuator(USER_TORQUE).id),
-            user_force=int(model.actuator(USER_FORCE).id),
-            strap_elasticity=int(model.actuator(STRAP_ELASTICITY).id),
-            nstate=mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS),
-            state_qpos=time_size, state_qvel=time_size + model.nq)
+            user_torque=actuators[USER_TORQUE], user_force=actuators[USER_FORCE],
+            nstate=mujoco.mj_stateSize(model, STATE_SPEC),
+            state_qpos=time_size, state_qvel=time_size + model.nq,
+            state_plugin=mujoco.mj_stateSize(model, before_plugin),
+            strap_state=int(model.plugin_stateadr[_instance(model, STRAP)]),
+            input_state={i: int(model.plugin_stateadr[model.actuator_plugin[i]])
+                         for i in actuators.values()},
+            sensors={name: int(model.sensor(name).adr[0]) for name in
+                     (STRAP_TENSION, STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_PAID_OUT,
+                      STRAP_LEVER_ARM, STRAP_TORQUE)})
+
+    def actuator_name(self, actuator: int) -> str:
+        return USER_TORQUE if actuator == self.user_torque else USER_FORCE
+
+
+def _instance(model: mujoco.MjModel, name: str) -> int:
+    return int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, name))
 
 
 def configure(model: mujoco.MjModel, sim: Simulation) -> None:
@@ -114,9 +145,28 @@ def step_inputs(profile, sim: Simulation) -> tuple[np.ndarray, np.ndarray | None
     return starts, np.column_stack([starts, mids, ends])
 
 
-def stage_average(stages: np.ndarray) -> np.ndarray:
-    """(N,) input applied over each step by RK4: Simpson's weights (u0 + 4·u_mid + u1)/6."""
-    return (stages[:, 0] + 4.0 * stages[:, 1] + stages[:, 2]) / 6.0
+def quadratic_coefficients(stages: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b), each (N,): u(s) = u0 + a·s + b·s² passes through the stage values
+    (u0, u_mid, u1) of `stages` ((N, 3)) at s = 0, h/2, h; units of u per s and per s²."""
+    u0, um, u1 = stages[:, 0], stages[:, 1], stages[:, 2]
+    return (4.0 * um - 3.0 * u0 - u1) / h, 2.0 * (u0 - 2.0 * um + u1) / (h * h)
+
+
+def control_matrix(model: mujoco.MjModel, actuator: int, starts: np.ndarray,
+                   stages: np.ndarray | None, sim: Simulation, *, omega_max: float = 0.0) -> np.ndarray:
+    """The per-step control vectors of a run, (N, nu + nuserdata) for `CONTROL_SPEC`:
+    ctrl[actuator] = u(t_k), and the actuator's userdata slots (a, b, v_max, hold)."""
+    lay = Layout.of(model)
+    n = len(starts)
+    controls = np.zeros((n, model.nu + model.nuserdata))
+    controls[:, actuator] = starts
+    slot = model.nu + INPUT_SLOTS[lay.actuator_name(actuator)]
+    if stages is not None:
+        controls[:, slot], controls[:, slot + 1] = quadratic_coefficients(stages, sim.dt)
+    if omega_max:
+        controls[:, slot + 2] = omega_max
+        controls[:, slot + 3] = 0.0 if needs_stage_input(sim) else 1.0
+    return controls
 
 
 def initial_state(model: mujoco.MjModel, *, omega0: float = 0.0, theta0: float = 0.0,
@@ -128,7 +178,7 @@ def initial_state(model: mujoco.MjModel, *, omega0: float = 0.0, theta0: float =
     data.qpos[lay.hinge_qpos], data.qvel[lay.hinge_dof] = theta0, omega0
     data.qpos[lay.handle_qpos], data.qvel[lay.handle_dof] = x0, v0
     state = np.empty(lay.nstate)
-    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_getState(model, data, state, STATE_SPEC)
     return state
 
 
@@ -143,182 +193,55 @@ def _check_warnings(data: mujoco.MjData, sim: Simulation) -> None:
             f"{sim.integrator}; try a smaller dt)")
 
 
-#: Stage weights of each integrator's force evaluations within one step.
-STAGE_WEIGHTS = {"rk4": (1 / 6, 1 / 3, 1 / 3, 1 / 6), "euler": (1.0,), "implicitfast": (1.0,),
-                 "discrete": (1.0,)}
+def _final_sensors(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray) -> np.ndarray:
+    mujoco.mj_setState(model, data, state, STATE_SPEC)
+    mujoco.mj_forward(model, data)
+    return data.sensordata.copy()
 
 
-class StrapForce:
-    """The yo-yo strap as an `mjcb_passive` callback, adding its forces to qfrc_passive.
+def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
+              controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The plain `mj_step` loop over `controls` ((N, nu + nuserdata), `CONTROL_SPEC`).
 
-    With `sim`, it also records, per step, the tension and the wheel torque the
-    integrator applied: the stage values weighted as the integrator weighs them (RK4:
-    1/6, 1/3, 1/3, 1/6), so that the energy accounting matches the integrator (see
-    `StrapTrajectory`). Without `sim` (an open-ended run, e.g. an environment) it only
-    applies the force. Install it with ``mujoco.set_mjcb_passive(force.callback)`` around
-    the steps (callbacks are global to the process) and remove it in a ``finally``.
-    """
-
-    def __init__(self, model: mujoco.MjModel, device: Device, sim: Simulation | None = None):
-        lay = Layout.of(model)
-        record = sim is not None
-        self.weights = STAGE_WEIGHTS[sim.integrator] if record else (1.0,)
-        n = sim.n_steps if record else 0
-        self.tension_step = np.zeros(n)
-        self.torque_step = np.zeros(n)
-        self.calls = 0
-        self.expected = n * len(self.weights)
-        iq, iv, jq, jv = lay.hinge_qpos, lay.hinge_dof, lay.handle_qpos, lay.handle_dof
-        k, c, r = device.strap_stiffness, device.strap_damping, device.pulley_radius
-        length, theta_end = device.strap_length, device.turnaround_angle
-        linear = device.strap_model == "linear"
-        weights, nstage = self.weights, len(self.weights)
-        tension_step, torque_step = self.tension_step, self.torque_step
-
-        def passive(m, d):
-            call = self.calls
-            self.calls = call + 1
-            theta, x = d.qpos[iq], d.qpos[jq]
-            sigma = 1.0 if theta > theta_end else -1.0
-            s = x - (length - r * abs(theta - theta_end))
-            tension = k * s + c * (d.qvel[jv] + sigma * r * d.qvel[iv])
-            if tension < 0.0 and not linear:
-                return
-            f = d.qfrc_passive
-            f[jv] -= tension
-            f[iv] -= sigma * r * tension
-            if not record:
-                return
-            step, stage = divmod(call, nstage)
-            w = weights[stage]
-            tension_step[step] += w * tension
-            torque_step[step] -= w * sigma * r * tension
-
-        self.callback = passive
-
-    def check(self) -> None:
-        if self.calls != self.expected:
-            raise RuntimeError(f"the strap callback ran {self.calls} times, expected {self.expected}")
-
-
-class DriveControl:
-    """A closed-loop user torque (``drive.torque_from(u, ω)``) as an `mjcb_control` callback.
-
-    The open-loop part u comes from a table evaluated once: at the stage times for RK4
-    with continuous input (the torque then follows ω through the stages), or at t_k for
-    held input, where the torque computed from the state at t_k is held over the step.
-    It records the torque each step applied, weighted as the integrator weighs its stages.
-    """
-
-    def __init__(self, drive, sim: Simulation, actuator: int, dof: int, starts: np.ndarray,
-                 stages: np.ndarray | None):
-        self.weights = weights = STAGE_WEIGHTS[sim.integrator]
-        nstage = len(weights)
-        n = sim.n_steps
-        self.torque_step = torque_step = np.zeros(n)
-        self.calls = 0
-        self.expected = n * nstage
-        law = drive.torque_from
-        per_stage = None if stages is None else stages[:, [0, 1, 1, 2]].ravel().tolist()
-        per_step = starts.tolist()
-        held = [0.0]
-
-        def control(m, d):
-            call = self.calls
-            self.calls = call + 1
-            step, stage = divmod(call, nstage)
-            if per_stage is not None:
-                tau = law(per_stage[call], d.qvel[dof])
-            elif stage == 0:
-                tau = held[0] = law(per_step[step], d.qvel[dof])
-            else:
-                tau = held[0]
-            d.ctrl[actuator] = tau
-            torque_step[step] += weights[stage] * tau
-
-        self.callback = control
-
-    def check(self) -> None:
-        if self.calls != self.expected:
-            raise RuntimeError(f"the drive callback ran {self.calls} times, expected {self.expected}")
-
-
-@contextlib.contextmanager
-def _callbacks(*, control=None, passive=None):
-    """Install MuJoCo's global callbacks for the duration of a run (compile before this)."""
-    mujoco.set_mjcb_control(control)
-    mujoco.set_mjcb_passive(passive)
-    try:
-        yield
-    finally:
-        mujoco.set_mjcb_control(None)
-        mujoco.set_mjcb_passive(None)
-
-
-def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, actuator: int,
-              controls: np.ndarray, stages: np.ndarray | None = None, *, passive=None,
-              control=None) -> tuple[np.ndarray, np.ndarray]:
-    """The plain `mj_step` loop. Returns qpos (N + 1, nq) and qvel (N + 1, nv).
-
-    With `stages` ((N, 3): the input at start, middle and end of each step), an
-    `mjcb_control` callback sets ctrl[actuator] at each of RK4's four stages (t_k,
-    t_k + h/2 twice, t_{k+1}); otherwise ctrl[actuator] = controls[k] over step k. A
-    `control` callback (a closed-loop drive) replaces both.
+    Returns the full physics states (N + 1, nstate) and the sensor values at those states
+    (N + 1, nsensordata).
     """
     data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, init, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_setState(model, data, init, STATE_SPEC)
     n = len(controls)
-    qpos = np.empty((n + 1, model.nq))
-    qvel = np.empty((n + 1, model.nv))
-    qpos[0], qvel[0] = data.qpos, data.qvel
-    dq, dv, ctrl, step = data.qpos, data.qvel, data.ctrl, mujoco.mj_step
-    sequence = None
-    if control is not None:
-        stages = controls = np.zeros(n)  # the callback sets ctrl; nothing to hold
-    elif stages is not None:
-        # RK4 calls the control callback once per stage, four times per step, in order.
-        sequence = iter(stages[:, [0, 1, 1, 2]].ravel().tolist())
-
-        def control(m, d, ctrl=ctrl, iu=actuator, next_value=sequence.__next__):
-            ctrl[iu] = next_value()
-
-    with _callbacks(control=control, passive=passive):
-        if control is None and stages is None:
-            for k in range(n):
-                ctrl[actuator] = controls[k]
-                step(model, data)
-                qpos[k + 1], qvel[k + 1] = dq, dv
-        else:
-            for k in range(n):
-                step(model, data)
-                qpos[k + 1], qvel[k + 1] = dq, dv
-    if sequence is not None and next(sequence, None) is not None:
-        raise RuntimeError("RK4 called the control callback fewer than 4 times per step")
+    states = np.empty((n + 1, len(init)))
+    sensors = np.empty((n + 1, model.nsensordata))
+    states[0] = init
+    nu = model.nu
+    ctrl, userdata, step, get = data.ctrl, data.userdata, mujoco.mj_step, mujoco.mj_getState
+    for k in range(n):
+        ctrl[:] = controls[k, :nu]
+        userdata[:] = controls[k, nu:]
+        step(model, data)
+        sensors[k] = data.sensordata  # computed at the step's start: state k
+        get(model, data, states[k + 1], STATE_SPEC)
     _check_warnings(data, sim)
-    return qpos, qvel
+    sensors[n] = _final_sensors(model, data, states[n])
+    return states, sensors
 
 
-def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, actuator: int,
-             controls: np.ndarray, *, passive=None, control=None) -> tuple[np.ndarray, np.ndarray]:
-    """`mujoco.rollout` over precomputed held controls. Returns qpos and qvel at the samples."""
-    lay = Layout.of(model)
+def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls: np.ndarray,
+             *, nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """`mujoco.rollout` over `controls`; the same returns as `run_plain`, bit for bit."""
     data = mujoco.MjData(model)
     n = len(controls)
-    ctrl = np.zeros((1, n, model.nu))
-    ctrl[0, :, actuator] = controls
-    state = np.empty((1, n, lay.nstate))
+    state = np.empty((1, n, len(init)))
     sensordata = np.empty((1, n, model.nsensordata))
-    with _callbacks(control=control, passive=passive):
-        rollout.rollout([model], [data], init[None, :], ctrl, nstep=n, skip_checks=True,
-                        state=state, sensordata=sensordata)
+    rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
+                    nstep=n, skip_checks=True, state=state, sensordata=sensordata)
     _check_warnings(data, sim)
     states = np.concatenate((init[None, :], state[0]))
-    return (states[:, lay.state_qpos:lay.state_qpos + model.nq],
-            states[:, lay.state_qvel:lay.state_qvel + model.nv])
+    sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
+    return states, sensors
 
 
-def _check_finite(qpos: np.ndarray, qvel: np.ndarray, sim: Simulation) -> None:
-    ok = np.all(np.isfinite(qpos), axis=1) & np.all(np.isfinite(qvel), axis=1)
+def _check_finite(states: np.ndarray, sim: Simulation) -> None:
+    ok = np.all(np.isfinite(states), axis=1)
     if not np.all(ok):
         k = int(np.argmin(ok))
         raise SimulationDiverged(
@@ -334,9 +257,11 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     Args:
       device: the device's parameters (SI); ``device.mode`` selects rigid or strap.
       profile: the user input u(t), callable on arrays: torque on the axle in N m (rigid
-        mode) or force on the handle in N (strap mode).
+        mode) or force on the handle in N (strap mode); or a force-velocity drive
+        (`flywheel_mj.effort.ForceVelocity`, rigid mode).
       sim: dt, duration, integrator and input mode.
-      fast: use `mujoco.rollout` wherever the controls are known before the run.
+      fast: run `mujoco.rollout` (default) rather than the plain `mj_step` loop; both
+        give the same numbers bit for bit.
       omega0: initial angular velocity of the wheel, rad/s.
       model: a compiled model of `device` to reuse (its timestep and integrator are
         overwritten); by default a cached compile.
@@ -349,38 +274,26 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     """
     profile = seed_workout() if profile is None else profile
     strap_mode = device.mode == "strap"
-    model = compile_model(device, mode=device.mode) if model is None else model
+    model = compile_model(device) if model is None else model
     configure(model, sim)
     lay = Layout.of(model)
-    strap_force = passive = None
-    if strap_mode:
-        model.actuator_biasprm[lay.strap_elasticity, :3] = 0.0  # the callback is the strap
-        strap_force = StrapForce(model, device, sim)
-        passive = strap_force.callback
     actuator = lay.user_force if strap_mode else lay.user_torque
     drive = profile if hasattr(profile, "torque_at") else None
     if drive is not None and strap_mode:
         raise ParameterError("drive = force_velocity is for the rigid mode (mode = rigid)")
-    controls, stages = step_inputs(drive.base if drive else profile, sim)
-    check_input_range(controls if stages is None else stages, *model.actuator_ctrlrange[actuator],
+    starts, stages = step_inputs(drive.base if drive else profile, sim)
+    check_input_range(starts if stages is None else stages, *model.actuator_ctrlrange[actuator],
                       "N" if strap_mode else "N m")
+    controls = control_matrix(model, actuator, starts, stages, sim,
+                              omega_max=drive.omega_max if drive else 0.0)
     init = initial_state(model, omega0=omega0)
-    if drive is not None:
-        control = DriveControl(drive, sim, actuator, lay.hinge_dof, controls, stages)
-        runner = run_fast if fast else run_plain
-        qpos, qvel = runner(model, sim, init, actuator, controls, passive=passive,
-                            control=control.callback)
-        control.check()
-        applied = control.torque_step
-    elif stages is not None:
-        qpos, qvel = run_plain(model, sim, init, actuator, controls, stages, passive=passive)
-        applied = stage_average(stages)
-    else:
-        qpos, qvel = (run_fast if fast else run_plain)(model, sim, init, actuator, controls,
-                                                       passive=passive)
-        applied = controls
-    _check_finite(qpos, qvel, sim)
+    states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls)
+    _check_finite(states, sim)
+    plugin_state = states[1:, lay.state_plugin:]
+    applied = plugin_state[:, lay.input_state[actuator] + _LAST_INPUT].copy()
     t = sim.times
+    qpos = states[:, lay.state_qpos:lay.state_qpos + model.nq]
+    qvel = states[:, lay.state_qvel:lay.state_qvel + model.nv]
     theta, omega = qpos[:, lay.hinge_qpos].copy(), qvel[:, lay.hinge_dof].copy()
     u = np.asarray(drive.torque_at(t, omega) if drive else profile(t), dtype=float)
     windows = profile.windows() if hasattr(profile, "windows") else ()
@@ -388,12 +301,17 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     if not strap_mode:
         return Trajectory(t=t, theta=theta, omega=omega, tau_user=u, tau_step=applied,
                           device=device, sim=sim, windows=windows, meta=meta)
-    strap_force.check()
-    traj = StrapTrajectory.from_states(
-        t=t, theta=theta, omega=omega, x=qpos[:, lay.handle_qpos].copy(),
+    strap_last = lay.strap_state + _LAST_STRAP
+    tension = sensors[:, lay.sensors[STRAP_TENSION]].copy()
+    traj = StrapTrajectory(
+        t=t, theta=theta, omega=omega, tau_user=sensors[:, lay.sensors[STRAP_TORQUE]].copy(), device=device,
+        sim=sim, windows=windows, meta=meta, x=qpos[:, lay.handle_qpos].copy(),
         v=qvel[:, lay.handle_dof].copy(), force_user=u, force_step=applied,
-        tension_step=strap_force.tension_step, torque_step=strap_force.torque_step,
-        device=device, sim=sim, windows=windows, meta=meta)
+        tension_step=plugin_state[:, strap_last].copy(),
+        tau_step=plugin_state[:, strap_last + 1].copy(),
+        stretch=sensors[:, lay.sensors[STRAP_STRETCH]].copy(),
+        stretch_rate=sensors[:, lay.sensors[STRAP_STRETCH_RATE]].copy(),
+        paid_out=sensors[:, lay.sensors[STRAP_PAID_OUT]].copy(), tension=tension)
     _check_energy(traj)
     return traj
 

@@ -3,8 +3,9 @@
 The MJCF lives in the package (``flywheel_mj.models``: ``flywheel.xml`` for the device,
 ``scene.xml`` including it with floor, lights and cameras). `build_spec` loads the
 scene and writes every parameter-dependent number into the spec, so any valid
-`Device` compiles; `compile_model` caches one compiled model per (device, mode) and
-hands out copies, so repeated runs never recompile.
+`Device` compiles; `compile_model` caches one compiled model per device and hands out
+copies, so repeated runs never recompile. The strap and the user inputs are the
+package's engine plugins (`flywheel_mj.plugin`), registered by ``import mujoco``.
 """
 
 from __future__ import annotations
@@ -18,8 +19,6 @@ import mujoco
 
 from .params import Device, ParameterError
 
-MODES = ("rigid", "strap")
-
 #: Height of the axle above the floor in the MJCF, m.
 AXLE_HEIGHT = 0.4
 #: Visual radius and thickness of the wheel disk, m. The wheel's mass is taken as that of
@@ -31,11 +30,19 @@ WHEEL_THICKNESS = 0.03
 #: Names of the model's elements that the rest of the package reads by name.
 HINGE = "hinge"
 HANDLE_SLIDE = "handle_slide"
-STRAP = "strap"
+STRAP = "strap"  # the flywheel.strap plugin instance
 USER_TORQUE = "user_torque"
 USER_FORCE = "user_force"
-STRAP_ELASTICITY = "strap_elasticity"
 STRAP_VISUAL = "strap_visual"
+#: The strap plugin's sensors: tension T (N), stretch s (m), ṡ (m/s), paid-out length p (m),
+STRAP_TENSION = "strap_tension"
+STRAP_STRETCH = "strap_stretch"
+STRAP_STRETCH_RATE = "strap_stretch_rate"
+STRAP_PAID_OUT = "strap_paid_out"
+STRAP_LEVER_ARM = "strap_lever_arm"  #: p′(θ) = dp/dθ, m
+STRAP_TORQUE = "strap_torque"  #: the strap's torque on the wheel, N m
+#: userdata slots (a, b, v_max, hold) of each user actuator's input (see models/flywheel.xml).
+INPUT_SLOTS = {USER_TORQUE: 0, USER_FORCE: 4}
 
 
 def model_dir() -> Path:
@@ -53,19 +60,21 @@ def device_path() -> Path:
     return model_dir() / "flywheel.xml"
 
 
-def build_spec(device: Device = Device(), *, mode: str = "rigid") -> mujoco.MjSpec:
+def build_spec(device: Device = Device()) -> mujoco.MjSpec:
     """The scene as an `MjSpec` with `device`'s parameters written in.
 
-    mode = "rigid": the user torque acts on the axle and the strap carries no force
-    (the case the 1-DOF ODE describes). mode = "strap": the strap's tension-only
-    elasticity T = max(0, k·s + c·ṡ) couples the handle to the pulley.
+    ``device.mode`` = "rigid": the user torque acts on the axle and the strap carries no
+    force (its stiffness and damping are 0: the case the 1-DOF ODE describes). "strap": the
+    strap plugin's T = max(0, k·s + c·ṡ) (or the linear law) with the yo-yo turnaround
+    couples the handle to the pulley.
     """
-    if mode not in MODES:
-        raise ParameterError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
+    from . import plugin
+    plugin.ensure_loaded()
     spec = mujoco.MjSpec.from_file(str(scene_path()))
 
     hinge = spec.joint(HINGE)
     hinge.damping[0] = device.damping
+    hinge.damping[1] = 0.0  # drag k·ω|ω| (N m s²): none in this device
     hinge.frictionloss = device.friction
 
     wheel = spec.body("wheel")
@@ -80,45 +89,54 @@ def build_spec(device: Device = Device(), *, mode: str = "rigid") -> mujoco.MjSp
     spec.site("pulley_rim").pos[2] = r
     spec.site("strap_exit").pos[2] = AXLE_HEIGHT + r
     spec.body("handle").pos[2] = AXLE_HEIGHT + r
-    _rebuild_strap(spec, r)
 
     handle = spec.body("handle")
     handle.mass = device.handle_mass
     handle.inertia = [1e-3 * device.handle_mass] * 3
 
-    elasticity = spec.actuator(STRAP_ELASTICITY)
-    if mode == "strap":
-        elasticity.biasprm[:3] = [0.0, -device.strap_stiffness, -device.strap_damping]
-    else:
-        elasticity.biasprm[:3] = [0.0, 0.0, 0.0]
+    strap = strap_instance(spec)
+    taut = device.mode == "strap"
+    strap.config = {**strap.config, "radius": repr(r), "length": repr(device.strap_length),
+                    "stiffness": repr(device.strap_stiffness if taut else 0.0),
+                    "damping": repr(device.strap_damping if taut else 0.0),
+                    "model": device.strap_model}
     return spec
 
 
-def _rebuild_strap(spec: mujoco.MjSpec, radius: float) -> None:
-    """Re-create the fixed tendon with the hinge coefficient −r (MjSpec wraps are read-only).
+def strap_config(model: mujoco.MjModel) -> dict[str, str]:
+    """The config attributes of the compiled model's `flywheel.strap` instance, name → value
+    as written (SI: radius and length in m, stiffness in N/m, damping in N s/m).
 
-    Stretch s = x_handle − r·θ, m. The tendon keeps its name, so the sensors and the
-    strap actuator that refer to it by name stay attached.
+    MuJoCo keeps them as one NUL-separated string per instance, in the order of the
+    plugin's attribute list (`flywheel_mj.plugin.STRAP_ATTRIBUTES`).
     """
-    old = spec.tendon(STRAP)
-    rgba, width = list(old.rgba), old.width
-    spec.delete(old)
-    strap = spec.add_tendon(name=STRAP, rgba=rgba, width=width, limited=0)
-    strap.wrap_joint(HANDLE_SLIDE, 1.0)
-    strap.wrap_joint(HINGE, -radius)
+    from .plugin import STRAP_ATTRIBUTES
+    i = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, STRAP))
+    if i < 0:
+        raise ParameterError(f"the model has no plugin instance named {STRAP!r}")
+    end = model.plugin_attradr[i + 1] if i + 1 < model.nplugin else len(model.plugin_attr)
+    values = bytes(model.plugin_attr[model.plugin_attradr[i]:end]).decode().split("\0")
+    return dict(zip(STRAP_ATTRIBUTES, values))
+
+
+def strap_instance(spec: mujoco.MjSpec):
+    """The `flywheel.strap` plugin instance of `spec` (its ``config`` holds k, c, r, L)."""
+    for instance in spec.plugins:
+        if instance.name == STRAP:
+            return instance
+    raise ParameterError(f"the model has no plugin instance named {STRAP!r}")
 
 
 @functools.lru_cache(maxsize=64)
-def _compiled(device: Device, mode: str) -> mujoco.MjModel:
-    spec = build_spec(device, mode=mode)
+def _compiled(device: Device) -> mujoco.MjModel:
+    spec = build_spec(device)
     try:
         return spec.compile()
     except ValueError as err:  # MuJoCo reports compile errors as ValueError
-        raise ParameterError(f"the model failed to compile: {str(err).splitlines()[0]}") from None
+        lines = [line for line in str(err).splitlines() if line.strip()]
+        raise ParameterError(f"the model failed to compile: {lines[-1] if lines else err}") from None
 
 
-def compile_model(device: Device = Device(), *, mode: str = "rigid") -> mujoco.MjModel:
+def compile_model(device: Device = Device()) -> mujoco.MjModel:
     """A compiled model for `device` (a fresh copy of a cached compile)."""
-    if mode not in MODES:
-        raise ParameterError(f"mode must be one of {', '.join(MODES)} (got {mode!r})")
-    return copy.copy(_compiled(device, mode))
+    return copy.copy(_compiled(device))

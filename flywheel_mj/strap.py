@@ -1,12 +1,10 @@
-"""The strap's kinematics and tension, shared by the MuJoCo callback and the post-processing.
+"""The strap's geometry and stored energy, for drawing and interpreting trajectories.
 
-Handle position x (m, 0 at home), wheel angle θ (rad). With the yo-yo, the paid-out strap
+The strap's law (its tension and forces) is the `flywheel.strap` engine plugin
+(``plugin/strap.c``), checked by the independent event ODE of `flywheel_mj.reference.strap`;
+this module holds no copy of it. Wheel angle θ (rad): with the yo-yo, the paid-out strap
 length is p(θ) = L − r·|θ − θ_end| (θ_end = L/r): it grows as r·θ until the strap is fully
 out, then the still-spinning wheel rewinds it on the other side. σ = sign(θ − θ_end).
-
-- stretch s = x − p(θ), m;  rate ṡ = v + σ·r·ω, m/s
-- tension T = max(0, k·s + c·ṡ) ("tension" model: only pulls) or k·s + c·ṡ ("linear"), N
-- generalized forces: −T on the handle (N), −σ·r·T on the wheel (N m)
 """
 
 from __future__ import annotations
@@ -19,8 +17,8 @@ from .params import Device
 from .reference.strap_closed_form import (damped_frequency, damping_ratio,
                                           natural_frequency, rigid_limit, rigid_torque_profile)
 
-__all__ = ["side", "paid_out", "stretch", "stretch_rate", "tension", "potential", "wheel_torque",
-           "display_handle", "damped_frequency", "damping_ratio", "natural_frequency",
+__all__ = ["side", "paid_out", "stretch", "potential", "display_handle", "damped_frequency", "damping_ratio",
+           "natural_frequency",
            "rigid_limit", "rigid_torque_profile"]
 
 
@@ -35,19 +33,8 @@ def paid_out(theta, device: Device):
 
 
 def stretch(x, theta, device: Device):
-    """Strap stretch s = x − p(θ), m (negative: slack)."""
+    """Strap stretch s = x − p(θ), m (negative: slack), from the handle position x (m)."""
     return np.asarray(x) - paid_out(theta, device)
-
-
-def stretch_rate(v, theta, omega, device: Device):
-    """ṡ = v + σ·r·ω, m/s."""
-    return np.asarray(v) + side(theta, device) * device.pulley_radius * np.asarray(omega)
-
-
-def tension(s, sdot, device: Device):
-    """Strap tension T, N: max(0, k·s + c·ṡ) or, for the linear model, k·s + c·ṡ."""
-    t = device.strap_stiffness * np.asarray(s) + device.strap_damping * np.asarray(sdot)
-    return t if device.strap_model == "linear" else np.maximum(t, 0.0)
 
 
 def potential(s, device: Device):
@@ -56,11 +43,6 @@ def potential(s, device: Device):
     if device.strap_model != "linear":
         s = np.maximum(s, 0.0)
     return 0.5 * device.strap_stiffness * s**2
-
-
-def wheel_torque(theta, t, device: Device):
-    """Torque of the strap on the wheel, −σ·r·T, N m."""
-    return -side(theta, device) * device.pulley_radius * np.asarray(t)
 
 
 def display_handle(theta, device: Device):

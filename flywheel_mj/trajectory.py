@@ -160,6 +160,11 @@ class StrapTrajectory(Trajectory):
     So W = ΔK_h + ΔK_w + ΔU + D_s + D_a closes to round-off, and the integrator's error
     shows where it belongs: in D_s, which for the linear strap must equal ∫c·ṡ² dt (a
     test checks that it converges to it at the integrator's order).
+
+    In a MuJoCo run the samples of the strap (``tension``, ``stretch``, ``stretch_rate``,
+    ``paid_out``, and ``tau_user``, its torque on the wheel) are the `flywheel.strap`
+    plugin's sensors, and the step values (``tension_step``, ``tau_step``, ``force_step``)
+    the stage-weighted values the plugins recorded while the integrator applied them.
     """
 
     x: np.ndarray = None            #: handle position, m
@@ -170,18 +175,7 @@ class StrapTrajectory(Trajectory):
     stretch: np.ndarray = None      #: strap stretch s, m
     stretch_rate: np.ndarray = None  #: ṡ, m/s
     tension: np.ndarray = None      #: strap tension T at the samples, N
-
-    @classmethod
-    def from_states(cls, *, t, theta, omega, x, v, force_user, force_step, tension_step,
-                    torque_step, device, sim, windows=(), meta=None) -> "StrapTrajectory":
-        from . import strap
-        s = strap.stretch(x, theta, device)
-        sdot = strap.stretch_rate(v, theta, omega, device)
-        tension = strap.tension(s, sdot, device)
-        return cls(t=t, theta=theta, omega=omega, tau_user=strap.wheel_torque(theta, tension, device),
-                   tau_step=torque_step, device=device, sim=sim, windows=windows,
-                   meta=dict(meta or {}), x=x, v=v, force_user=force_user, force_step=force_step,
-                   tension_step=tension_step, stretch=s, stretch_rate=sdot, tension=tension)
+    paid_out: np.ndarray = None     #: paid-out strap length p(θ), m
 
     @property
     def v_mid(self) -> np.ndarray:

@@ -152,7 +152,7 @@ class Row:
 
 def _error(scn: Scenario, integrator: str, input_mode: str, dt: float) -> tuple:
     sim = Simulation(dt=dt, t_end=scn.t_end, integrator=integrator, input=input_mode)
-    model = compile_model(scn.device, mode=scn.device.mode)
+    model = compile_model(scn.device)
     traj = simulate(scn.device, scn.profile, sim, omega0=scn.omega0, model=model)
     return traj, compare(traj, _reference(scn, input_mode, dt, len(traj.t)))
 

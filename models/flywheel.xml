@@ -5,12 +5,44 @@
   leaving the top of the pulley toward +x, and a handle on a slide joint along +x.
   Pulling the handle in +x unwinds the strap and turns the wheel in +θ.
 
+  The strap and the user inputs are engine plugins of flywheel-mj (`flywheel.strap`,
+  `flywheel.input`; the C source is in plugin/ of the repository): with flywheel-mj
+  installed, `import mujoco` registers them, so this file loads in any MuJoCo tool.
+
   The numbers here are the seed device (models/README.md says where each comes
   from); flywheel_mj.model rewrites the parameter-dependent ones through MjSpec.
   Units: SI throughout (m, kg, s, rad, N, N m).
 -->
 <mujoco model="flywheel">
   <compiler angle="radian" autolimits="true"/>
+
+  <extension>
+    <!-- The strap: tension T = max(0, k·s + c·ṡ) on the stretch s = x − p(θ), with the
+         paid-out length p(θ) = L − r·|θ − L/r| (the yo-yo turnaround at full length L).
+         Its forces are passive forces on the handle slide and the hinge; its tension,
+         stretch, stretch rate and paid-out length are the plugin sensors below. -->
+    <plugin plugin="flywheel.strap">
+      <instance name="strap">
+        <config key="hinge" value="hinge"/>
+        <config key="slide" value="handle_slide"/>
+        <config key="radius" value="0.12"/>
+        <config key="length" value="0.4"/>
+        <config key="stiffness" value="2e4"/>
+        <config key="damping" value="50"/>
+        <config key="model" value="tension"/>
+      </instance>
+    </plugin>
+    <!-- The user's inputs (actuators below). -->
+    <plugin plugin="flywheel.input"/>
+  </extension>
+
+  <!-- userdata: how each user actuator's input varies over a step, (a, b, v_max, hold) for
+       user_torque at 0..3 and for user_force at 4..7: u(s) = ctrl + a·s + b·s² at the time s
+       since the step's start (so RK4's stages see the input at their own times), and, with
+       v_max > 0, a force-velocity factor max(0, 1 − v/v_max) on a pulling input, at each
+       stage (hold = 0) or held from the step's start (hold = 1). All zero (nothing written):
+       ctrl held over the step, as for a motor. -->
+  <size nuserdata="8"/>
 
   <!-- RK4 at 1 ms is the default; the driver sets integrator and timestep per run.
        Autoreset is disabled so that a diverging run leaves NaN behind instead of
@@ -48,7 +80,8 @@
              with dt). With MuJoCo's defaults (0.9, 0.95; 0.02 s) the friction fades below
              ~0.01 rad/s and a coasting wheel stops exponentially, ~4e-3 rad/s off the
              Coulomb law's linear stop (measured, τ_c = 0.2 N m). -->
-        <joint type="hinge" axis="0 1 0" damping="0.03" frictionloss="0.02" armature="0"
+        <!-- damping="b k": the passive torque −(b·ω + k·ω|ω|), k the drag (N m s²). -->
+        <joint type="hinge" axis="0 1 0" damping="0.03 0" frictionloss="0.02" armature="0"
                solreffriction="0.002 1" solimpfriction="0.9999 0.9999 0.001 0.5 2"/>
         <geom type="cylinder" material="wheel_paint"/>
         <default class="marker">
@@ -66,6 +99,7 @@
         <site type="sphere" size="0.006" rgba="0.95 0.65 0.10 1" group="4"/>
         <tendon rgba="0.95 0.65 0.10 1" width="0.008"/>
       </default>
+
     </default>
   </default>
 
@@ -108,14 +142,8 @@
   </worldbody>
 
   <tendon>
-    <!-- Strap stretch s = x_handle − r·θ (m): zero at the home pose, positive when the
-         handle is ahead of the paid-out strap. Elasticity is the `strap_elasticity`
-         actuator below (tension only); the tendon itself carries no spring. -->
-    <fixed name="strap" class="strap" limited="false">
-      <joint joint="handle_slide" coef="1"/>
-      <joint joint="hinge" coef="-0.12"/>
-    </fixed>
-    <!-- Visual only: the strap drawn from the pulley to the handle (no force). -->
+    <!-- Visual only: the strap drawn from the pulley to the handle (no force: the strap's
+         force is the flywheel.strap plugin). -->
     <spatial name="strap_visual" class="strap">
       <site site="strap_exit"/>
       <site site="strap_end"/>
@@ -123,15 +151,15 @@
   </tendon>
 
   <actuator>
-    <!-- Direct user torque on the axle (rigid mode, the case the 1-DOF ODE describes). -->
-    <motor name="user_torque" joint="hinge" gear="1" ctrlrange="-1000 1000"/>
-    <!-- User force on the handle (strap mode). -->
-    <motor name="user_force" joint="handle_slide" gear="1" ctrlrange="-10000 10000"/>
-    <!-- The strap's elasticity: force −(k·s + c·ṡ) on the tendon, clipped to ≤ 0, so the
-         tension T = max(0, k·s + c·ṡ) only pulls. k = 2e4 N/m, c = 50 N s/m; the
-         driver sets both to 0 in rigid mode. Gain 0: its control does nothing. -->
-    <general name="strap_elasticity" tendon="strap" gainprm="0" biasprm="0 -2e4 -50"
-             biastype="affine" ctrlrange="0 1" forcerange="-1e9 0"/>
+    <!-- User torque on the axle, N m (rigid mode, the case the 1-DOF ODE describes). -->
+    <plugin name="user_torque" plugin="flywheel.input" joint="hinge" gear="1" ctrlrange="-1000 1000">
+      <config key="userdata" value="0"/>
+    </plugin>
+    <!-- User force on the handle, N (strap mode). -->
+    <plugin name="user_force" plugin="flywheel.input" joint="handle_slide" gear="1"
+            ctrlrange="-10000 10000">
+      <config key="userdata" value="4"/>
+    </plugin>
   </actuator>
 
   <sensor>
@@ -139,15 +167,20 @@
     <jointvel name="wheel_velocity" joint="hinge"/>
     <jointpos name="handle_position" joint="handle_slide"/>
     <jointvel name="handle_velocity" joint="handle_slide"/>
-    <tendonpos name="strap_stretch" tendon="strap"/>
-    <tendonvel name="strap_stretch_rate" tendon="strap"/>
     <actuatorfrc name="user_torque" actuator="user_torque"/>
     <actuatorfrc name="user_force" actuator="user_force"/>
-    <!-- Minus the strap tension (N): the actuator force along the tendon. -->
-    <actuatorfrc name="strap_force" actuator="strap_elasticity"/>
+    <!-- The strap in the current state: T (N), s (m, negative: slack), ṡ (m/s), p (m), its
+         lever arm on the wheel p′(θ) = dp/dθ (m, negative past the turnaround) and its
+         torque on the wheel p′(θ)·T (N m). -->
+    <plugin name="strap_tension" instance="strap"/>
+    <plugin name="strap_stretch" instance="strap"/>
+    <plugin name="strap_stretch_rate" instance="strap"/>
+    <plugin name="strap_paid_out" instance="strap"/>
+    <plugin name="strap_lever_arm" instance="strap"/>
+    <plugin name="strap_torque" instance="strap"/>
   </sensor>
 
   <keyframe>
-    <key name="home" qpos="0 0" qvel="0 0" ctrl="0 0 0"/>
+    <key name="home" qpos="0 0" qvel="0 0" ctrl="0 0"/>
   </keyframe>
 </mujoco>

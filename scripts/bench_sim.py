@@ -5,9 +5,14 @@
 (b) the fast path's steps/s against bare `mujoco.rollout` of the same model and
     controls (target ≥ 0.8);
 (c) the whole seed-workout `simulate` command in-process, parameters to written CSV
-    (target < 0.1 s held input, < 0.3 s continuous-input RK4), the compiled model reused.
+    (target < 0.1 s held input, < 0.3 s continuous-input RK4), the compiled model reused;
+(d) strap-mode `simulate` (the strap and the inputs as engine plugins) against the
+    version it replaces, whose strap and stage-time input were Python callbacks
+    (`mjcb_passive`, `mjcb_control`): that version is checked out of git (`--baseline`,
+    default the last commit before the plugins) into a temporary folder, and both run the
+    same timing script in a fresh process each, one after the other (goal: >= 2.5x).
 
-Usage: python scripts/bench_sim.py [--repeat N]
+Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d]
 """
 
 from __future__ import annotations
@@ -15,7 +20,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import json
+import os
+import shutil
+import subprocess
+import sys
 import tempfile
+import textwrap
 import time
 from pathlib import Path
 
@@ -25,7 +36,7 @@ from mujoco import rollout
 
 from flywheel_mj.cli import main as cli_main
 from flywheel_mj.config import load_config
-from flywheel_mj.driver import Layout, configure, initial_state, simulate
+from flywheel_mj.driver import CONTROL_SPEC, Layout, configure, initial_state, simulate
 from flywheel_mj.model import compile_model
 from flywheel_mj.params import INPUT_MODES, INTEGRATORS, Device, Simulation
 from flywheel_mj.profiles import seed_workout
@@ -49,21 +60,94 @@ def bare_rollout_seconds(integrator: str, repeat: int) -> float:
     data = mujoco.MjData(model)
     init = initial_state(model)
     n = sim.n_steps
-    ctrl = np.zeros((1, n, model.nu))
+    ctrl = np.zeros((1, n, model.nu + model.nuserdata))
     ctrl[0, :, Layout.of(model).user_torque] = seed_workout()(np.arange(n) * sim.dt)
     state = np.empty((1, n, init.size))
     sens = np.empty((1, n, model.nsensordata))
     return best_of(lambda: rollout.rollout([model], [data], init[None], ctrl, nstep=n,
-                                           skip_checks=True, state=state, sensordata=sens), repeat)
+                                           control_spec=CONTROL_SPEC, skip_checks=True,
+                                           state=state, sensordata=sens), repeat)
+
+
+#: The commit before the engine plugins: strap and stage-time input as Python callbacks.
+CALLBACK_BASELINE = "cfc2c9d"
+
+#: Run in a fresh process for each version: best-of-N wall time of strap-mode `simulate`
+#: (the seed strap workout: three 2 s sine pulls of 15 N) per integrator and input mode.
+STRAP_TIMING = textwrap.dedent("""
+    import json, sys, time
+    import flywheel_mj
+    from flywheel_mj import Device, Simulation, simulate
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    repeat = int(sys.argv[1])
+    device, pulls = Device(mode="strap"), PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+    out = {"package": flywheel_mj.__file__}
+    for integrator, mode in (("rk4", "continuous"), ("rk4", "held"), ("euler", "held")):
+        sim = Simulation(integrator=integrator, input=mode)
+        simulate(device, pulls, sim)
+        best = min(_timed(lambda: simulate(device, pulls, sim)) for _ in range(repeat))
+        out[f"{integrator} {mode}"] = best
+    print(json.dumps(out))
+""").replace("import json, sys, time", "import json, sys, time\n"
+             "def _timed(fn):\n    t0 = time.perf_counter(); fn(); return time.perf_counter() - t0")
+
+
+def strap_timings(repeat: int, pythonpath: str | None) -> dict:
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    out = subprocess.run([sys.executable, "-W", "ignore", "-c", STRAP_TIMING, str(repeat)],
+                         capture_output=True, text=True, check=True, env=env,
+                         cwd=pythonpath or None).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def checkout(rev: str, folder: Path) -> bool:
+    """The package at git revision `rev` into `folder`, its models where it looks for them."""
+    repo = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(repo), "archive", rev], capture_output=True)
+    if archive.returncode != 0:
+        return False
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive.stdout, check=True)
+    shutil.copytree(folder / "models", folder / "flywheel_mj" / "models", dirs_exist_ok=True)
+    (folder / "flywheel_mj" / "models" / "__init__.py").touch()
+    return True
+
+
+def bench_strap(repeat: int, baseline: str) -> None:
+    print(f"(d) strap-mode simulate, seed strap workout, best of {repeat}, a fresh process each")
+    with tempfile.TemporaryDirectory() as tmp:
+        if not checkout(baseline, Path(tmp)):
+            print(f"    (skipped: git revision {baseline} is not available here)")
+            return
+        old = strap_timings(repeat, tmp)
+        new = strap_timings(repeat, None)
+    for case in ("rk4 continuous", "rk4 held", "euler held"):
+        print(f"    {case:<15}: callbacks ({baseline}) {old[case] * 1e3:7.1f} ms, plugins "
+              f"{new[case] * 1e3:7.1f} ms, ratio {old[case] / new[case]:.2f} x")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=7)
+    parser.add_argument("--baseline", default=CALLBACK_BASELINE,
+                        help=f"git revision of the callback version for (d) (default {CALLBACK_BASELINE})")
+    parser.add_argument("--only", default="a,b,c,d", help="sections to run (default a,b,c,d)")
     args = parser.parse_args()
+    sections = set(args.only.split(","))
     device, profile = Device(), seed_workout()
     steps = Simulation().n_steps
+    if sections & {"a", "b", "c"}:
+        bench_rigid(device, profile, steps, args.repeat)
+    if "d" in sections:
+        bench_strap(args.repeat, args.baseline)
 
+
+def bench_rigid(device, profile, steps: int, repeat: int) -> None:
+    class args:  # noqa: N801 - the sections below read args.repeat
+        pass
+    args.repeat = repeat
     print("(a) seed workout in-process, best of", args.repeat)
     t_tut = best_of(lambda: tutorial_euler(device, profile, dt=1e-3, t_end=8.0), args.repeat)
     print(f"    tutorial NumPy Euler loop: {t_tut * 1e3:8.2f} ms")

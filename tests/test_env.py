@@ -13,7 +13,7 @@ import pytest
 from dm_control.rl import control
 from dm_env import test_utils
 
-from flywheel_mj import env, strap
+from flywheel_mj import env
 from flywheel_mj.driver import simulate
 from flywheel_mj.env import FlywheelPhysics, YoyoPhysics
 from flywheel_mj.model import build_spec
@@ -156,19 +156,19 @@ def test_accessors_agree_with_raw_mujoco_data():
     assert physics.strap_tension() == 0.0 and physics.handle_position() == 0.0  # rigid mode
 
 
-def test_strap_tension_accessor_is_the_tension_only_law():
-    """In a strap-mode model, T = max(0, k·s + c·ṡ), as MuJoCo's actuator force says."""
-    device = Device()
-    physics = FlywheelPhysics.from_device(device, mode="strap")
+def test_strap_accessors_read_the_strap_plugin_sensors():
+    """In a strap-mode model at rest on the home side, T = max(0, k·s + c·ṡ) with s = x (the
+    strap is just taut at home) and ṡ = v: the accessors read the plugin's sensors."""
+    device = STRAP
+    physics = FlywheelPhysics.from_device(device)
     for x, v in [(0.01, 0.1), (0.002, -0.3), (-0.01, 0.0)]:
         with physics.reset_context():
             physics.named.data.qpos["handle_slide"] = x
             physics.named.data.qvel["handle_slide"] = v
-        physics.forward()  # with actuation, so actuator_force is filled
         expected = max(0.0, device.strap_stiffness * x + device.strap_damping * v)
-        assert physics.strap_stretch() == pytest.approx(x)
-        assert physics.strap_tension() == pytest.approx(expected, rel=1e-12, abs=1e-12)
-        assert physics.strap_tension() == -physics.named.data.actuator_force["strap_elasticity"]
+        assert physics.strap_stretch() == x and physics.strap_stretch_rate() == v
+        assert physics.strap_tension() == pytest.approx(expected, rel=1e-15, abs=0.0)
+        assert physics.strap_torque() == pytest.approx(device.pulley_radius * expected, rel=1e-15)
 
 
 def test_constant_torque_follows_the_closed_form():
@@ -288,20 +288,15 @@ def test_yoyo_env_is_simulate_in_strap_mode_with_held_input(integrator):
     """A fixed force sequence: the env's states equal `simulate`'s (strap mode, held input,
     same dt and integrator) at every control step, to round-off (measured: bit for bit).
 
-    The sequence pulls through the turnaround, brakes, and ends with a random phase. If the
-    native tendon strap still acted, the strap would act twice: the stiffness doubled, the
-    handle would stand ~T/2k = 1.5 mm closer (the last assertion checks this is detected)."""
+    The sequence pulls through the turnaround, brakes, and ends with a random phase."""
     rng = np.random.RandomState(7)
     forces = np.concatenate([np.full(45, 60.0), rng.uniform(50.0, 60.0, 35), rng.uniform(-20.0, 60.0, 20)])
     n, h, sub = len(forces), 1e-3, 10
 
-    def env_states(native_too=False):
+    def env_states():
         environment = env.load("yoyo_workout", random=0, start_payout=0.0, integrator=integrator,
                                environment_kwargs={"time_limit": n * 0.01})
         physics = environment.physics
-        if native_too:
-            physics.named.model.actuator_biasprm["strap_elasticity"][:3] = \
-                [0.0, -STRAP.strap_stiffness, -STRAP.strap_damping]
         step, states = environment.reset(), []
         for k in range(n + 1):
             states.append([physics.theta(), physics.omega(), physics.handle_position(),
@@ -322,49 +317,33 @@ def test_yoyo_env_is_simulate_in_strap_mode_with_held_input(integrator):
     theirs = np.column_stack([traj.theta[idx], traj.omega[idx], traj.x[idx], traj.v[idx],
                               traj.tension[idx]])
     assert traj.theta.max() > STRAP.turnaround_angle  # the run went through the turnaround
-    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-12)
-    doubled = env_states(native_too=True)
-    assert np.max(np.abs(doubled[:, 2] - theirs[:, 2])) > 1e-4
+    np.testing.assert_array_equal(ours, theirs)
 
 
-def test_yoyo_physics_zeroes_the_native_strap_and_applies_the_yoyo_one():
-    physics = YoyoPhysics.from_device(STRAP)
-    assert np.all(physics.named.model.actuator_biasprm["strap_elasticity"][:3] == 0.0)
-    with physics.reset_context():  # past the turnaround, taut, rewinding
-        physics.named.data.qpos["hinge"] = STRAP.turnaround_angle + 0.5
-        physics.named.data.qvel["hinge"] = 4.0
-        physics.named.data.qpos["handle_slide"] = float(strap.paid_out(STRAP.turnaround_angle + 0.5, STRAP)) + 2e-3
-        physics.named.data.qvel["handle_slide"] = -0.3
-    physics.forward()
-    tension = physics.strap_tension()
-    assert tension > 10.0 and physics.strap_side() == 1.0
-    assert physics.named.data.actuator_force["strap_elasticity"] == 0.0
-    # The callback's forces: −T on the handle (no other passive force on it), −σ·r·T − b·ω
-    # on the wheel.
-    assert physics.named.data.qfrc_passive["handle_slide"] == pytest.approx(-tension, rel=1e-12)
-    assert physics.named.data.qfrc_passive["hinge"] == pytest.approx(
-        physics.strap_torque() - STRAP.damping * 4.0, rel=1e-12)
-    assert mujoco.get_mjcb_passive() is None
-
-
-def test_yoyo_accessors_agree_with_the_strap_formulas():
+def test_yoyo_accessors_follow_the_strap_geometry():
+    """Through the turnaround: p = L − r·|θ − θ_end|, p′ = ±r, ṗ = p′·ω, s = x − p,
+    ṡ = v − p′·ω, T = max(0, k·s + c·ṡ), torque p′·T, power F·v, at every control step."""
     environment = env.load("yoyo_workout", random=3)
     environment.reset()
-    physics, checked = environment.physics, set()
+    physics, sides = environment.physics, set()
+    k_s, c_s, r, length = STRAP.strap_stiffness, STRAP.strap_damping, STRAP.pulley_radius, STRAP.strap_length
     for k in range(80):  # through the turnaround and into the eccentric phase
         environment.step([60.0 if k < 42 else 45.0])
         theta, omega = physics.theta(), physics.omega()
         x, v = physics.handle_position(), physics.handle_velocity()
-        s, sdot = strap.stretch(x, theta, STRAP), strap.stretch_rate(v, theta, omega, STRAP)
-        sigma = float(strap.side(theta, STRAP))
-        assert physics.paid_out() == float(strap.paid_out(theta, STRAP))
-        assert physics.paid_out_rate() == -sigma * STRAP.pulley_radius * omega
-        assert physics.strap_stretch() == float(s) and physics.strap_stretch_rate() == float(sdot)
-        assert physics.strap_tension() == float(strap.tension(s, sdot, STRAP))
-        assert physics.strap_torque() == float(strap.wheel_torque(theta, physics.strap_tension(), STRAP))
+        sigma = 1.0 if theta > STRAP.turnaround_angle else -1.0
+        p = length - r * abs(theta - STRAP.turnaround_angle)
+        s, sdot = x - p, v + sigma * r * omega
+        assert physics.strap_side() == sigma and physics.strap_lever_arm() == -sigma * r
+        assert physics.paid_out() == pytest.approx(p, rel=0, abs=4 * np.finfo(float).eps * length)
+        assert physics.paid_out_rate() == -sigma * r * omega
+        assert physics.strap_stretch() == pytest.approx(s, rel=0, abs=8 * np.finfo(float).eps * length)
+        assert physics.strap_stretch_rate() == pytest.approx(sdot, rel=1e-14, abs=1e-15)
+        assert physics.strap_tension() == pytest.approx(max(0.0, k_s * s + c_s * sdot), rel=1e-9, abs=1e-9)
+        assert physics.strap_torque() == -sigma * r * physics.strap_tension()
         assert physics.power() == physics.user_force() * v
-        checked.add(sigma)
-    assert checked == {-1.0, 1.0}
+        sides.add(sigma)
+    assert sides == {-1.0, 1.0}
 
 
 def test_yoyo_phases_rewards_and_reps():
@@ -431,37 +410,24 @@ def test_yoyo_strap_overrun_terminates_with_discount_zero():
     assert environment.physics.data.time < 2.0
 
 
-def test_no_callback_is_left_installed_after_step_reset_render_or_an_exception():
-    assert mujoco.get_mjcb_passive() is None
+def test_no_callback_is_installed_by_the_environments():
+    """The strap is an engine plugin: stepping, resetting and compiling leave MuJoCo's
+    global callbacks empty, and a rigid environment stepped after a strap one follows its
+    own physics only."""
     environment = env.load("yoyo_workout", random=0)
     physics = environment.physics
     environment.reset()
-    assert mujoco.get_mjcb_passive() is None
     for _ in range(5):
         environment.step([30.0])
-        assert mujoco.get_mjcb_passive() is None
-    physics.forward()
+        assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     with physics.reset_context():
         physics.named.data.qvel["hinge"] = 1.0
-    assert mujoco.get_mjcb_passive() is None
-    build_spec(STRAP, mode="strap").compile()  # compiling fails while a Python callback is set
+    build_spec(STRAP).compile()
     # An exception inside MuJoCo's step (a velocity beyond mjMAXVAL → dm_control's PhysicsError).
     physics.data.qvel[0] = 1e11
     with pytest.raises(control.PhysicsError):
         environment.step([10.0])
-    assert mujoco.get_mjcb_passive() is None
-    # An exception raised by the callback itself.
-    environment.reset()
-
-    def broken(m, d):
-        raise RuntimeError("broken strap")
-
-    physics._strap_callback, saved = broken, physics._strap_callback
-    with pytest.raises(RuntimeError, match="broken strap"):
-        environment.step([10.0])
-    assert mujoco.get_mjcb_passive() is None
-    physics._strap_callback = saved
-    # A rigid environment stepped after it follows its own physics only.
+    assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     rigid = env.load("hold_speed", random=1)
     a = [rigid.reset()] + [rigid.step([2.0]) for _ in range(5)]
     rigid_again = env.load("hold_speed", random=1)
@@ -477,7 +443,8 @@ def test_yoyo_physics_copy_and_pickle_keep_the_strap():
         environment.step([60.0])
     physics = environment.physics
     for other in (physics.copy(), pickle.loads(pickle.dumps(physics))):
-        assert other.device == physics.device and other.strap_tension() == physics.strap_tension()
+        assert other.pulley_radius() == physics.pulley_radius() == STRAP.pulley_radius
+        assert other.strap_tension() == physics.strap_tension() > 0.0
         other.step(10)
     physics.step(10)
     assert other.omega() == physics.omega() and other.handle_position() == physics.handle_position()
@@ -495,7 +462,7 @@ def test_yoyo_bad_options():
     with pytest.raises(ParameterError, match="reps must be an integer"):
         env.load("yoyo_workout", reps=1.5)
     with pytest.raises(ParameterError, match="strap mode only"):
-        YoyoPhysics.from_device(STRAP, mode="rigid")
+        YoyoPhysics.from_device(Device())
 
 
 def test_yoyo_render_draws_the_handle_moving():

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from flywheel_mj.model import build_spec, compile_model, device_path, model_dir, scene_path
+from flywheel_mj.model import build_spec, compile_model, device_path, model_dir, scene_path, strap_config
 from flywheel_mj.params import Device
 
 REPO = Path(__file__).resolve().parents[1]
@@ -17,7 +17,13 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_structure_is_pinned():
     m = mujoco.MjModel.from_xml_path(str(scene_path()))
-    assert (m.nq, m.nv, m.nu, m.ntendon, m.nsensor, m.nkey) == (2, 2, 3, 2, 9, 1)
+    assert (m.nq, m.nv, m.nu, m.ntendon, m.nsensor, m.nkey) == (2, 2, 2, 1, 12, 1)
+    assert (m.nplugin, m.nuserdata) == (3, 8)  # the strap, two user inputs; 4 slots per input
+    assert [m.actuator(i).name for i in range(m.nu)] == ["user_torque", "user_force"]
+    assert all(m.actuator_plugin[i] >= 0 for i in range(m.nu))
+    assert [m.sensor(i).name for i in range(6, 12)] == [
+        "strap_tension", "strap_stretch", "strap_stretch_rate", "strap_paid_out", "strap_lever_arm",
+        "strap_torque"]
     assert m.ncam >= 2
     assert [m.joint(i).name for i in range(m.njnt)] == ["hinge", "handle_slide"]
     assert m.jnt_type[m.joint("hinge").id] == mujoco.mjtJoint.mjJNT_HINGE
@@ -35,19 +41,25 @@ def test_every_element_is_named(path):
             assert mujoco.mj_id2name(m, objtype, i), f"unnamed {objtype.name} #{i} in {path.name}"
 
 
-def test_xml_defaults_equal_the_default_device():
-    """The numbers in the XML are the seed device, so the file alone is the default."""
+def test_xml_defaults_equal_the_default_strap_device():
+    """The numbers in the XML are the seed device in strap mode, so the file alone is the
+    default strap device (rigid mode detaches the strap: its k and c are 0)."""
     m_xml = mujoco.MjModel.from_xml_path(str(scene_path()))
-    m_spec = compile_model(Device())
-    d = Device()
+    d = Device(mode="strap")
+    m_spec = compile_model(d)
     i = m_xml.joint("hinge").dofadr[0]
     assert m_xml.dof_damping[i] == d.damping and m_xml.dof_frictionloss[i] == d.friction
+    assert m_xml.dof_dampingpoly[i, 0] == 0.0  # no drag
     assert m_xml.body("wheel").inertia[1] == d.inertia
-    def strap_coefs(m):
-        adr, num = m.tendon_adr[m.tendon("strap").id], m.tendon_num[m.tendon("strap").id]
-        return m.wrap_prm[adr:adr + num]
-    np.testing.assert_array_equal(strap_coefs(m_xml), strap_coefs(m_spec))
-    np.testing.assert_array_equal(strap_coefs(m_spec), [1.0, -d.pulley_radius])
+    assert m_xml.body("handle").mass[0] == d.handle_mass
+    xml, spec = strap_config(m_xml), strap_config(m_spec)
+    assert {k: float(xml[k]) for k in NUMERIC} == {k: float(spec[k]) for k in NUMERIC} == {
+        "radius": d.pulley_radius, "length": d.strap_length, "stiffness": d.strap_stiffness,
+        "damping": d.strap_damping}
+    assert xml["model"] == spec["model"] == d.strap_model
+
+
+NUMERIC = ("radius", "length", "stiffness", "damping")
 
 
 @pytest.mark.parametrize("device", [Device(), Device(inertia=1e-3, pulley_radius=0.02),
@@ -62,20 +74,13 @@ def test_spec_applies_every_parameter(device):
     assert full[hinge, hinge] == pytest.approx(device.inertia, rel=1e-12)
     assert full[slide, slide] == pytest.approx(device.handle_mass, rel=1e-12)
     assert m.dof_damping[hinge] == device.damping and m.dof_frictionloss[hinge] == device.friction
-    # The strap's length is its stretch x − r·θ.
+    # The strap's stretch is x − p(θ), p = L − r·|θ − L/r|: r·θ before the turnaround.
     d.qpos[m.joint("hinge").qposadr[0]] = 2.0
     d.qpos[m.joint("handle_slide").qposadr[0]] = 0.1
     mujoco.mj_forward(m, d)
-    assert d.ten_length[m.tendon("strap").id] == pytest.approx(0.1 - device.pulley_radius * 2.0, abs=1e-15)
-
-
-def test_strap_mode_sets_tension_only_elasticity():
-    dev = Device(strap_stiffness=1e3, strap_damping=2.0)
-    m = compile_model(dev, mode="strap")
-    a = m.actuator("strap_elasticity")
-    np.testing.assert_array_equal(a.biasprm[:3], [0.0, -1e3, -2.0])
-    assert a.forcerange[1] == 0.0  # it can only pull
-    assert not np.any(compile_model(dev).actuator("strap_elasticity").biasprm[:3])
+    paid_out = device.strap_length - device.pulley_radius * abs(2.0 - device.turnaround_angle)
+    assert d.sensor("strap_paid_out").data[0] == pytest.approx(paid_out, abs=1e-15)
+    assert d.sensor("strap_stretch").data[0] == pytest.approx(0.1 - paid_out, abs=1e-15)
 
 
 def test_every_scene_steps_without_warning():
@@ -104,16 +109,39 @@ def test_loads_in_dm_control_mjcf():
     assert {c.name for c in root.find_all("camera")} >= {"front", "perspective"}
 
 
-def test_models_ship_in_the_installed_package(tmp_path):
-    """A non-editable install carries the MJCF: load it from there, outside the checkout."""
+@pytest.mark.slow
+def test_the_wheel_carries_the_plugin_and_the_models_and_runs_installed(tmp_path):
+    """`pip wheel` (what `python -m build` does) gives a platform wheel with the compiled
+    plugin and the MJCF inside; installed from it, outside the checkout, with this
+    checkout's editable install out of sight (no site initialisation), the package loads
+    its own plugin library and runs the strap device."""
+    import site
+    import sysconfig
+    import zipfile
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", str(wheels),
+                    str(REPO)], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    (wheel,) = wheels.glob("flywheel_mj-*.whl")
+    assert not wheel.name.endswith("-none-any.whl"), wheel.name  # a platform wheel
+    names = zipfile.ZipFile(wheel).namelist()
+    assert any(n.startswith("flywheel_mj/_plugin") and n.endswith(".so") for n in names)
+    assert {"flywheel_mj/models/scene.xml", "flywheel_mj/models/flywheel.xml",
+            "flywheel_mj/models/README.md"} <= set(names)
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps",
-                    "--quiet", "--target", str(target), str(REPO)], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    code = ("import flywheel_mj.model as m, mujoco; p = m.scene_path(); "
-            "mujoco.MjModel.from_xml_path(str(p)); print(p)")
-    env = {**os.environ, "PYTHONPATH": str(target)}
-    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
-                         capture_output=True, text=True).stdout.strip()
-    assert Path(out).is_relative_to(target), out
-    assert (Path(out).parent / "README.md").is_file()
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target",
+                    str(target), str(wheel)], check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL)
+    code = ("import mujoco, flywheel_mj.model as m, flywheel_mj.plugin as p\n"
+            "from flywheel_mj import Device, Simulation, simulate\n"
+            "from flywheel_mj.profiles import PulseTrain, SinePulse\n"
+            "tr = simulate(Device(mode='strap'), PulseTrain(SinePulse(15.0, 2.0), (0.0,)), Simulation(t_end=1.0))\n"
+            "print(m.scene_path()); print(p.library_path()); print(tr.tension.max())")
+    paths = [str(target)] + [p for p in (sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"],
+                                         *site.getsitepackages()) if p]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(dict.fromkeys(paths))}
+    out = subprocess.run([sys.executable, "-S", "-c", code], cwd=tmp_path, env=env, check=True,
+                         capture_output=True, text=True).stdout.split()
+    scene, library, peak_tension = Path(out[0]), Path(out[1]), float(out[2])
+    assert scene.is_relative_to(target) and library.is_relative_to(target), out
+    assert (scene.parent / "README.md").is_file()
+    assert peak_tension > 10.0  # the strap plugin acted

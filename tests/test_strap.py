@@ -2,7 +2,6 @@
 
 import math
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -36,26 +35,6 @@ def test_fast_path_equals_plain_loop_in_strap_mode(integrator, input_mode):
     b = simulate(STRAP, PULLS, sim, fast=False)
     np.testing.assert_array_equal(a.omega, b.omega)
     np.testing.assert_array_equal(a.x, b.x)
-
-
-def test_callback_strap_equals_the_models_own_tendon_strap():
-    """Before the turnaround the yo-yo callback is the MJCF's tension-only tendon actuator."""
-    dev = STRAP.replace(strap_length=100.0)
-    sim = Simulation(integrator="rk4", input="held", t_end=2.0)
-    traj = simulate(dev, PULLS, sim)
-    m = compile_model(dev, mode="strap")  # native strap_elasticity active
-    m.opt.timestep, m.opt.integrator = sim.dt, mujoco.mjtIntegrator.mjINT_RK4
-    m.dof_solref[m.joint("hinge").dofadr[0], 0] = 2 * sim.dt
-    d = mujoco.MjData(m)
-    mujoco.mj_setState(m, d, initial_state(m), mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    force = PULLS(np.arange(sim.n_steps) * sim.dt)
-    omega = [0.0]
-    for k in range(sim.n_steps):
-        d.ctrl[m.actuator("user_force").id] = force[k]
-        mujoco.mj_step(m, d)
-        omega.append(d.qvel[m.joint("hinge").dofadr[0]])
-    # Same forces, summed into qfrc_passive instead of qfrc_actuator: equal to round-off.
-    np.testing.assert_allclose(traj.omega, omega, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("model", ["tension", "linear"])
@@ -95,20 +74,21 @@ def test_linear_strap_dissipation_converges_to_c_sdot_squared():
 
 
 def test_a_slack_strap_transmits_no_force():
-    """Released toward the pulley with v0 < 0 and no force, the handle coasts at constant v."""
+    """Released toward the pulley with v0 < 0 and no force, the handle coasts at constant v:
+    the plugin records zero tension at every stage and the wheel stays still."""
+    from flywheel_mj.driver import Layout, configure, run_plain
     dev = STRAP.replace(friction=0.0)
-    m = compile_model(dev, mode="strap")
+    m = compile_model(dev)
     sim = Simulation(t_end=0.5, integrator="rk4")
-    from flywheel_mj.driver import StrapForce, configure, run_plain, Layout
     configure(m, sim)
     lay = Layout.of(m)
-    m.actuator_biasprm[lay.strap_elasticity, :3] = 0.0
-    force = StrapForce(m, dev, sim)
     init = initial_state(m, v0=-0.3)
-    qpos, qvel = run_plain(m, sim, init, lay.user_force, np.zeros(sim.n_steps), passive=force.callback)
-    assert np.all(qvel[:, lay.handle_dof] == -0.3)
-    assert np.all(force.tension_step == 0.0)
-    assert np.max(np.abs(qvel[:, lay.hinge_dof])) < 1e-12  # round-off (gravity on the balanced wheel)
+    states, sensors = run_plain(m, sim, init, np.zeros((sim.n_steps, m.nu + m.nuserdata)))
+    assert np.all(states[:, lay.state_qvel + lay.handle_dof] == -0.3)
+    tension_step = states[1:, lay.state_plugin + lay.strap_state + 4]
+    assert np.all(tension_step == 0.0) and np.all(sensors[:, lay.sensors["strap_tension"]] == 0.0)
+    assert np.all(sensors[1:, lay.sensors["strap_stretch"]] < 0.0)  # slack after the start (s = 0)
+    assert np.max(np.abs(states[:, lay.state_qvel + lay.hinge_dof])) < 1e-12  # round-off
 
 
 def test_stiff_strap_converges_to_the_rigid_device():

@@ -55,7 +55,7 @@ def designed_device(wheel: Wheel, device: Device = Device(), *, pulley_mass: flo
 
 
 def wheel_spec(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 0.0,
-               mode: str = "rigid", asset: str = ASSET):
+               asset: str = ASSET):
     """`build_spec(device)` with `wheel`'s mesh as the wheel's geom (inertia="exact").
 
     The mesh is held in the spec's assets as binary STL under the name `asset` (write
@@ -64,7 +64,7 @@ def wheel_spec(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 
     """
     import mujoco
     m_p = _check_mass(pulley_mass)
-    spec = build_spec(designed_device(wheel, device, pulley_mass=m_p), mode=mode)
+    spec = build_spec(designed_device(wheel, device, pulley_mass=m_p))
     wheel_body = spec.body("wheel")
     drum = spec.geom(PULLEY)
     r, half = float(drum.size[0]), float(drum.size[1])

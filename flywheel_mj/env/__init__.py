@@ -127,7 +127,7 @@ def load(task: str = "hold_speed", *, random=None, environment_kwargs: dict | No
     if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0 or math.isnan(limit):
         raise ParameterError(f"time_limit must be a positive number of s or inf (got {limit!r})")
 
-    physics = cls.PHYSICS.from_device(device, mode=cls.MODE, sim=sim)
+    physics = cls.PHYSICS.from_device(device, sim=sim)
     return control.Environment(physics, task_obj, time_limit=limit, n_sub_steps=n_sub,
                                flat_observation=flat)
 

@@ -1,8 +1,9 @@
 """`FlywheelPhysics`: the flywheel scene as a dm_control `Physics` with physical accessors.
 
-`YoyoPhysics` is its strap-mode subclass with the yo-yo strap (`flywheel_mj.strap`) applied
-by `flywheel_mj.driver.StrapForce` as an `mjcb_passive` callback installed around each step
-and forward call only.
+The model is the one `flywheel_mj.driver.simulate` runs, plugins included (the strap with
+its yo-yo turnaround is the `flywheel.strap` engine plugin): no callback is installed, so
+physics objects can be copied, pickled and stepped in threads like any dm_control physics.
+`YoyoPhysics` is its strap-mode subclass, with the accessors of the yo-yo strap's phases.
 
 Every accessor reads the model's elements by name (`flywheel_mj.model`'s constants), never
 by index, and returns a float in SI units. After a dm_control step (``legacy_step=True``,
@@ -13,16 +14,14 @@ evaluation, i.e. the held control of the step just taken.
 
 from __future__ import annotations
 
-import contextlib
-
 import mujoco
 import numpy as np
 from dm_control.mujoco import engine, wrapper
 
-from .. import strap
-from ..driver import StrapForce, configure
-from ..model import (HANDLE_SLIDE, HINGE, STRAP, STRAP_ELASTICITY, USER_FORCE, USER_TORQUE,
-                     compile_model)
+from ..driver import configure
+from ..model import (HANDLE_SLIDE, HINGE, STRAP_PAID_OUT, STRAP_STRETCH, STRAP_STRETCH_RATE,
+                     STRAP_TENSION, STRAP_TORQUE, STRAP_LEVER_ARM, USER_FORCE, USER_TORQUE,
+                     compile_model, strap_config)
 from ..params import Device, ParameterError, Simulation
 
 #: The actuators through which the user does work: a torque on the axle (rigid mode) and a
@@ -38,15 +37,15 @@ class FlywheelPhysics(engine.Physics):
     """
 
     @classmethod
-    def from_device(cls, device: Device = Device(), *, mode: str = "rigid",
+    def from_device(cls, device: Device = Device(), *,
                     sim: Simulation = Simulation()) -> "FlywheelPhysics":
-        """The scene with `device`'s parameters, configured by `sim`.
+        """The scene with `device`'s parameters (``device.mode`` included), configured by `sim`.
 
         `sim` sets the physics timestep, the integrator and the friction constraint's time
         constant exactly as `flywheel_mj.driver.configure` does for `simulate` (its t_end and
         input mode play no part here: the environment holds each action over a control step).
         """
-        model = compile_model(device, mode=mode)
+        model = compile_model(device)
         configure(model, sim)
         physics = cls.from_model(wrapper.MjModel(model))
         physics.reset(physics.model.ptr.key("home").id)
@@ -116,136 +115,64 @@ class FlywheelPhysics(engine.Physics):
         return float(self.named.data.qvel[HANDLE_SLIDE][0])
 
     def strap_stretch(self) -> float:
-        """Strap stretch s = x − r·θ, m (positive: the handle is ahead of the paid-out strap)."""
-        return float(self.named.data.ten_length[STRAP])
+        """Strap stretch s = x − p(θ), m (negative: slack; the `strap_stretch` sensor)."""
+        return self._sensor(STRAP_STRETCH)
+
+    def strap_stretch_rate(self) -> float:
+        """ṡ, m/s (the `strap_stretch_rate` sensor)."""
+        return self._sensor(STRAP_STRETCH_RATE)
 
     def strap_tension(self) -> float:
-        """Strap tension T = max(0, k·s + c·ṡ) in the current state, N (0 in rigid mode).
+        """Strap tension T in the current state, N (0 in rigid mode; the `strap_tension`
+        sensor of the `flywheel.strap` plugin: max(0, k·s + c·ṡ), or the linear law).
 
-        Evaluated from the strap actuator's affine bias (biasprm = 0, −k, −c) at the strap
-        tendon's current length and velocity, clipped to its force range, so it describes the
-        state: ``actuator_force`` lags by one step after a dm_control step and is 0 after a
-        reset (dm_control's reset runs `mj_forward` with actuation disabled).
+        Sensors describe the state after a dm_control step (its `mj_step1` computes them)
+        and after a reset alike.
         """
-        name, model, data = STRAP_ELASTICITY, self.named.model, self.named.data
-        bias, gear = model.actuator_biasprm[name], model.actuator_gear[name][0]
-        force = bias[0] + gear * (bias[1] * data.ten_length[STRAP] + bias[2] * data.ten_velocity[STRAP])
-        if model.actuator_forcelimited[name]:
-            low, high = model.actuator_forcerange[name]
-            force = min(max(force, low), high)
-        return float(-force) + 0.0  # + 0.0: no negative zero while slack
+        return self._sensor(STRAP_TENSION)
+
+    def strap_torque(self) -> float:
+        """Torque of the strap on the wheel, p′(θ)·T, N m (the `strap_torque` sensor)."""
+        return self._sensor(STRAP_TORQUE)
+
+    def paid_out(self) -> float:
+        """Paid-out strap length p(θ), m (negative: wound past its end; a sensor)."""
+        return self._sensor(STRAP_PAID_OUT)
+
+    def _sensor(self, name: str) -> float:
+        return float(self.named.data.sensordata[name][0]) + 0.0  # + 0.0: no negative zero
 
 
 class YoyoPhysics(FlywheelPhysics):
     """Strap mode with the yo-yo strap: the physics `flywheel_mj.driver.simulate` runs.
 
-    The strap's force, with the turnaround at full strap length (paid-out length
-    p(θ) = L − r·|θ − θ_end|, tension T = max(0, k·s + c·ṡ), s = x − p(θ)), is added to
-    ``qfrc_passive`` by `flywheel_mj.driver.StrapForce`'s ``mjcb_passive`` callback. MuJoCo's
-    callbacks are global to the process, so the callback is installed only for the duration
-    of each `step` and `forward` (so also `reset`, `after_reset` and `reset_context`) and
-    removed in a ``finally``, even when MuJoCo or dm_control raises: between calls no
-    callback is installed (whatever was installed before is put back, normally nothing),
-    models can be compiled and other physics stepped. The native tendon strap actuator
-    ``strap_elasticity`` (tension-only, without the turnaround) has its bias zeroed, so the
-    strap is applied once. `render` needs no callback (it only draws the current state).
-
-    The strap accessors evaluate `flywheel_mj.strap`'s formulas on the current state, so
-    they describe the state after a step or a reset alike. Not thread-safe: two threads
-    stepping MuJoCo models at once would share the global callback.
+    The same model as `FlywheelPhysics` (the strap is the `flywheel.strap` plugin, with the
+    turnaround at full strap length: p(θ) = L − r·|θ − θ_end|), built from a strap-mode
+    device; these accessors add the phases of the yo-yo.
     """
 
-    _device: Device | None = None
-
     @classmethod
-    def from_device(cls, device: Device = Device(mode="strap"), *, mode: str = "strap",
+    def from_device(cls, device: Device = Device(mode="strap"), *,
                     sim: Simulation = Simulation()) -> "YoyoPhysics":
         """The strap-mode scene with `device`'s parameters, configured by `sim` as for
         `simulate` (timestep, integrator, friction time constant)."""
-        if mode != "strap":
-            raise ParameterError(f"YoyoPhysics is strap mode only (got mode = {mode!r})")
-        model = compile_model(device, mode="strap")  # compile before any callback exists
-        configure(model, sim)
-        physics = cls.__new__(cls)
-        physics._device = device
-        physics.__init__(wrapper.MjData(wrapper.MjModel(model)))
-        physics.reset(physics.model.ptr.key("home").id)
-        return physics
+        if device.mode != "strap":
+            raise ParameterError(f"YoyoPhysics is strap mode only (got device.mode = {device.mode!r})")
+        return super().from_device(device, sim=sim)
 
-    def _reload_from_data(self, data):
-        if self._device is None:
-            raise ParameterError("YoyoPhysics needs its Device: build it with "
-                                 "YoyoPhysics.from_device(device, sim=...)")
-        model = data.model.ptr
-        model.actuator_biasprm[model.actuator(STRAP_ELASTICITY).id, :3] = 0.0  # the callback is the strap
-        self._strap_callback = StrapForce(model, self._device).callback
-        super()._reload_from_data(data)
+    def pulley_radius(self) -> float:
+        """Radius r of the drum the strap winds on, m (the strap plugin's config)."""
+        return float(strap_config(self.model.ptr)["radius"])
 
-    def copy(self, share_model=False):
-        new = self.__class__.__new__(self.__class__)
-        new._device = self._device
-        new._warnings_cause_exception = True
-        new._reload_from_data(self.data._make_copy(share_model=share_model))  # pylint: disable=protected-access
-        return new
-
-    def __getstate__(self):
-        return self.data, self._device
-
-    def __setstate__(self, state):
-        data, self._device = state
-        super().__setstate__(data)
-
-    @contextlib.contextmanager
-    def yoyo_strap(self):
-        """The yo-yo strap callback installed for the duration of the ``with`` block."""
-        previous = mujoco.get_mjcb_passive()
-        mujoco.set_mjcb_passive(self._strap_callback)
-        try:
-            yield
-        finally:
-            mujoco.set_mjcb_passive(previous)
-
-    def step(self, nstep: int = 1) -> None:
-        with self.yoyo_strap():
-            super().step(nstep)
-
-    def forward(self):
-        with self.yoyo_strap():
-            super().forward()
-
-    # -- the yo-yo strap -----------------------------------------------------------------
-    @property
-    def device(self) -> Device:
-        """The strap-mode `Device` this physics was built from."""
-        return self._device
+    def strap_lever_arm(self) -> float:
+        """p′(θ) = dp/dθ, m: +r before the turnaround, −r past it (a sensor)."""
+        return self._sensor(STRAP_LEVER_ARM)
 
     def strap_side(self) -> float:
         """σ = sign(θ − θ_end): −1 before the turnaround angle θ_end = L/r, +1 past it."""
-        return float(strap.side(self.theta(), self._device))
-
-    def paid_out(self) -> float:
-        """Paid-out strap length p(θ) = L − r·|θ − θ_end|, m (negative: wound past its end)."""
-        return float(strap.paid_out(self.theta(), self._device))
+        return -1.0 if self.strap_lever_arm() > 0.0 else 1.0
 
     def paid_out_rate(self) -> float:
-        """ṗ = −σ·r·ω, m/s: positive while the strap pays out (concentric), negative while
+        """ṗ = p′(θ)·ω, m/s: positive while the strap pays out (concentric), negative while
         the spinning wheel rewinds it (eccentric)."""
-        return -self.strap_side() * self._device.pulley_radius * self.omega() + 0.0
-
-    def strap_stretch(self) -> float:
-        """Yo-yo strap stretch s = x − p(θ), m (negative: slack)."""
-        return float(strap.stretch(self.handle_position(), self.theta(), self._device))
-
-    def strap_stretch_rate(self) -> float:
-        """ṡ = v + σ·r·ω, m/s."""
-        return float(strap.stretch_rate(self.handle_velocity(), self.theta(), self.omega(),
-                                        self._device))
-
-    def strap_tension(self) -> float:
-        """Strap tension T = max(0, k·s + c·ṡ) in the current state, N (the linear strap
-        model: k·s + c·ṡ)."""
-        return float(strap.tension(self.strap_stretch(), self.strap_stretch_rate(), self._device)) + 0.0
-
-    def strap_torque(self) -> float:
-        """Torque of the strap on the wheel, −σ·r·T, N m."""
-        return float(strap.wheel_torque(self.theta(), self.strap_tension(), self._device)) + 0.0
+        return self.strap_lever_arm() * self.omega() + 0.0

@@ -6,7 +6,7 @@ strap on the other side and pulls the handle back toward the pulley; the user re
 brakes the wheel (eccentric). When the wheel stops, the next pull unwinds the strap again
 (the wheel now turning the other way), and so on: one rep is a concentric phase and the
 eccentric phase after it. The physics is `YoyoPhysics` (the yo-yo strap of
-`flywheel_mj.strap` applied by `flywheel_mj.driver.StrapForce`), i.e. what
+the `flywheel.strap` engine plugin), i.e. what
 `flywheel_mj.driver.simulate` runs in strap mode with held input.
 """
 
@@ -98,7 +98,7 @@ class YoyoWorkout(FlywheelTask):
     # -- episode ------------------------------------------------------------------------
     def initialize_episode(self, physics):
         p0 = self.random.uniform(0.0, self.start_payout)
-        physics.named.data.qpos[HINGE] = p0 / physics.device.pulley_radius
+        physics.named.data.qpos[HINGE] = p0 / physics.pulley_radius()
         physics.named.data.qpos[HANDLE_SLIDE] = p0
         physics.named.data.qvel[HINGE] = physics.named.data.qvel[HANDLE_SLIDE] = 0.0
         self._applied = self._step_work = self._step_time = 0.0

@@ -1,0 +1,78 @@
+"""The package's MuJoCo engine plugins: find the compiled library and register it.
+
+`flywheel.strap` (the strap's passive force with the yo-yo turnaround, and its tension,
+stretch, stretch-rate and paid-out sensors) and `flywheel.input` (an actuator whose input
+RK4's stages see at their own times, with an optional force-velocity factor) are C code in
+``plugin/``, compiled into ``flywheel_mj/_plugin*.so`` by ``pip install``. `load` registers
+them with the engine; it is the package's ``mujoco.plugins`` entry point, which ``import
+mujoco`` calls, so any process where flywheel-mj is installed (the viewer, dm_control,
+``mujoco.rollout``, a plain ``mj_step`` loop) compiles the device's MJCF.
+
+This module must not import mujoco: the entry point runs while mujoco is being imported.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.machinery
+from pathlib import Path
+
+#: Names under which the plugins register (the ``plugin=`` of the MJCF).
+STRAP_PLUGIN = "flywheel.strap"
+INPUT_PLUGIN = "flywheel.input"
+#: Their config attributes, in the order the plugins declare them (plugin/strap.c, input.c).
+STRAP_ATTRIBUTES = ("hinge", "slide", "radius", "length", "stiffness", "damping", "model")
+INPUT_ATTRIBUTES = ("userdata",)
+
+_handle: ctypes.CDLL | None = None
+
+
+class PluginUnavailable(RuntimeError):
+    """The compiled plugin library is missing or was built for another MuJoCo."""
+
+
+def library_path() -> Path:
+    """Path of the compiled plugin library inside the installed package."""
+    here = Path(__file__).resolve().parent
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        path = here / f"_plugin{suffix}"
+        if path.is_file():
+            return path
+    raise PluginUnavailable(
+        f"the flywheel-mj engine plugin is not built (no _plugin*.so in {here}): "
+        "reinstall with `pip install -e .` (needs a C compiler)")
+
+
+def load() -> ctypes.CDLL:
+    """Load and register the plugins once per process; returns the library handle.
+
+    Raises `PluginUnavailable` when the library is missing or the running MuJoCo is not the
+    version it was compiled against (plugins share the engine's ABI).
+    """
+    global _handle
+    if _handle is not None:
+        return _handle
+    lib = ctypes.CDLL(str(library_path()))
+    if not lib.flywheel_mj_plugin_registered():
+        built = int(lib.flywheel_mj_plugin_abi())
+        raise PluginUnavailable(
+            f"the flywheel-mj plugin was compiled against MuJoCo {_version(built)} but MuJoCo "
+            f"{_running_version(lib)} is running: reinstall flywheel-mj (pip install -e .)")
+    _handle = lib
+    return lib
+
+
+def ensure_loaded() -> None:
+    """Load the plugins (normally done already by ``import mujoco``'s entry points)."""
+    load()
+
+
+def _version(code: int) -> str:
+    return f"{code // 1000000}.{code // 1000 % 1000}.{code % 1000}"
+
+
+def _running_version(lib: ctypes.CDLL) -> str:
+    try:
+        return _version(int(ctypes.CDLL(None).mj_version()))
+    except (AttributeError, OSError):
+        return "of another version"

@@ -1,0 +1,169 @@
+// flywheel.input: a user input (torque or force) that RK4's stages see at their own times.
+//
+// MuJoCo holds ctrl over a whole step, through all of RK4's stages. This actuator takes
+// its input over the step as a quadratic in the time s since the step's start,
+//
+//   u(s) = ctrl + a·s + b·s²,      a, b = userdata[adr], userdata[adr + 1]
+//
+// so RK4 sees u(0), u(h/2), u(h): the input at its stage times, fourth order against a
+// continuous input. With a = b = 0 (the default: nothing writes userdata) it is a plain
+// motor whose force is ctrl, held over the step, in every integrator.
+//
+// A closed-loop user: with v_max = userdata[adr + 2] > 0 (rad/s or m/s), a positive input
+// falls with the actuator's velocity v (the joint's, times the gear),
+// force = u·max(0, 1 − v/v_max) (a linear force-velocity relation); a negative input
+// (braking) is applied as it is. The factor is evaluated at each stage's own velocity, or,
+// with userdata[adr + 3] = 1, once from the velocity at the step's start and held over the
+// step (a sampled controller: the whole closed-loop torque is then held).
+//
+// The input is clipped to ctrlrange before the factor, the force to forcerange after it,
+// where those are limited. Config attribute: userdata (int, the address adr of the four
+// slots; omitted or −1: none, a plain held ctrl). Plugin state: the stage-weighted force of
+// the current and the last step (stage.h), the held factor, then the parsed config (a flag,
+// the actuator id, the userdata address; cached in the state rather than behind a
+// plugin_data pointer, as flywheel.strap explains).
+
+#include <stdio.h>
+#include <string.h>
+
+#include <mujoco/mjplugin.h>
+#include <mujoco/mujoco.h>
+
+#include "stage.h"
+
+#define INPUT_NAME "flywheel.input"
+#define INPUT_NQ 1  // stage-weighted quantity: the actuator force
+#define INPUT_NSLOT 4  // userdata slots per actuator: a, b, v_max, hold
+
+static const char* input_attributes[] = {"userdata"};
+
+typedef struct {
+  int actuator;  // actuator id
+  int userdata;  // address of (a, b, v_max, hold) in userdata, or -1
+} Input;
+
+static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, int errsz) {
+  in->actuator = -1;
+  for (int i = 0; i < m->nactuator; i++) {
+    if (m->actuator_plugin[i] == instance) {
+      in->actuator = i;
+      break;
+    }
+  }
+  if (in->actuator < 0) {
+    snprintf(err, errsz, "%s: the plugin instance is not attached to an actuator", INPUT_NAME);
+    return -1;
+  }
+  mjtNum adr;
+  if (fw_read_number(m, instance, INPUT_NAME, "userdata", 0, -1, -1, 1e9, 0, &adr, err, errsz)) {
+    return -1;
+  }
+  if (adr != floor(adr) || (adr >= 0 && adr + INPUT_NSLOT > m->nuserdata)) {
+    snprintf(err, errsz, "%s: attribute 'userdata' must be -1 or an integer address with %d "
+             "userdata slots from it (nuserdata = %d, got %g)", INPUT_NAME, INPUT_NSLOT,
+             (int)m->nuserdata, adr);
+    return -1;
+  }
+  in->userdata = (int)adr;
+  return 0;
+}
+
+#define INPUT_FACTOR fw_stage_nstate(INPUT_NQ)  // plugin-state index of the held factor
+#define INPUT_CACHE (INPUT_FACTOR + 1)             // flag, actuator id, userdata address
+#define INPUT_NSTATE (INPUT_CACHE + 3)
+
+static int fw_input_nstate(const mjModel* m, int instance) { return INPUT_NSTATE; }
+
+static Input fw_input_get(const mjModel* m, mjData* d, int instance) {
+  mjtNum* cache = d->plugin_state + m->plugin_stateadr[instance] + INPUT_CACHE;
+  Input in;
+  if (cache[0] != 1.0) {
+    char err[300];
+    if (fw_input_parse(m, instance, &in, err, sizeof(err))) mju_error("%s", err);
+    cache[0] = 1.0;
+    cache[1] = in.actuator;
+    cache[2] = in.userdata;
+    return in;
+  }
+  in.actuator = (int)cache[1];
+  in.userdata = (int)cache[2];
+  return in;
+}
+
+static int fw_input_init(const mjModel* m, mjData* d, int instance) {
+  char err[300];
+  Input in;
+  if (fw_input_parse(m, instance, &in, err, sizeof(err))) {
+    mju_warning("%s", err);
+    return -1;
+  }
+  return 0;
+}
+
+static void fw_input_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data,
+                           int instance) {
+  memset(plugin_state, 0, sizeof(mjtNum) * INPUT_NSTATE);
+  Input in;
+  char err[300];
+  if (!fw_input_parse(m, instance, &in, err, sizeof(err))) {
+    plugin_state[INPUT_CACHE] = 1.0;
+    plugin_state[INPUT_CACHE + 1] = in.actuator;
+    plugin_state[INPUT_CACHE + 2] = in.userdata;
+  }
+}
+
+static mjtNum clip(mjtNum x, const mjtNum* range) {
+  return x < range[0] ? range[0] : (x > range[1] ? range[1] : x);
+}
+
+static void fw_input_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
+  Input input = fw_input_get(m, d, instance);
+  const Input* in = &input;
+  int id = in->actuator;
+  int uadr = m->actuator_ctrladr[id], oadr = m->actuator_outadr[id];
+  mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
+  mjtNum weight;
+  mjtNum s = fw_stage_begin(m, d, state, INPUT_NQ, &weight);
+  mjtNum u = d->ctrl[uadr], vmax = 0.0;
+  int hold = 0;
+  if (in->userdata >= 0) {
+    const mjtNum* coef = d->userdata + in->userdata;
+    if (coef[0] != 0.0 || coef[1] != 0.0) u += s * (coef[0] + s * coef[1]);
+    vmax = coef[2];
+    hold = coef[3] != 0.0;
+  }
+  if (m->actuator_ctrllimited[uadr]) u = clip(u, m->actuator_ctrlrange + 2 * uadr);
+  if (vmax > 0.0) {
+    mjtNum factor;
+    if (hold && state[FW_STAGE] > 1) {
+      factor = state[INPUT_FACTOR];  // a later stage: the factor of the step's start
+    } else {
+      factor = 1.0 - d->actuator_velocity[oadr] / vmax;
+      factor = factor > 0.0 ? factor : 0.0;
+      state[INPUT_FACTOR] = factor;
+    }
+    if (u > 0.0) u *= factor;
+  }
+  if (m->actuator_forcelimited[id]) u = clip(u, m->actuator_forcerange + 2 * id);
+  d->actuator_force[oadr] = u;
+  fw_stage_add(state, INPUT_NQ, weight, &u);
+}
+
+static void fw_input_advance(const mjModel* m, mjData* d, int instance) {
+  fw_stage_advance(d, d->plugin_state + m->plugin_stateadr[instance], INPUT_NQ);
+}
+
+void fw_register_input(void) {
+  mjpPlugin plugin;
+  mjp_defaultPlugin(&plugin);
+  plugin.name = INPUT_NAME;
+  plugin.capabilityflags = mjPLUGIN_ACTUATOR;
+  plugin.nattribute = sizeof(input_attributes) / sizeof(input_attributes[0]);
+  plugin.attributes = input_attributes;
+  plugin.nstate = fw_input_nstate;
+  plugin.init = fw_input_init;
+  plugin.reset = fw_input_reset;
+  plugin.compute = fw_input_compute;
+  plugin.advance = fw_input_advance;
+  mjp_registerPlugin(&plugin);
+}

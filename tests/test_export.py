@@ -1,0 +1,99 @@
+"""The exported MJCF is the device: stepped alone in a fresh process with plain `mj_step`,
+ctrl set each step from trajectory.csv, it reproduces `simulate`'s held-input run bit for bit."""
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from flywheel_mj.cli import main
+from flywheel_mj.export import scene_xml
+from flywheel_mj.params import Device, ParameterError, Simulation
+
+#: Run in a fresh interpreter: only mujoco (whose entry points register the flywheel-mj
+#: plugins), numpy and the two files. Prints the largest |difference| of each state column.
+REPLAY = textwrap.dedent("""
+    import sys
+    import mujoco, numpy as np
+    scene, csv, actuator, column = sys.argv[1:5]
+    header = open(csv).readline().strip().split(",")
+    data = np.loadtxt(csv, delimiter=",", skiprows=1)
+    col = {name: data[:, i] for i, name in enumerate(header)}
+    m = mujoco.MjModel.from_xml_path(scene)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+    hinge, slide = m.joint("hinge"), m.joint("handle_slide")
+    u = m.actuator(actuator).id
+    out = {"theta": [d.qpos[hinge.qposadr[0]]], "omega": [d.qvel[hinge.dofadr[0]]],
+           "x_handle": [d.qpos[slide.qposadr[0]]], "v_handle": [d.qvel[slide.dofadr[0]]]}
+    for k in range(len(data) - 1):
+        d.ctrl[u] = col[column][k]
+        mujoco.mj_step(m, d)
+        out["theta"].append(d.qpos[hinge.qposadr[0]]); out["omega"].append(d.qvel[hinge.dofadr[0]])
+        out["x_handle"].append(d.qpos[slide.qposadr[0]]); out["v_handle"].append(d.qvel[slide.dofadr[0]])
+    for name, values in out.items():
+        if name in col:
+            print(name, float(np.max(np.abs(np.array(values) - col[name]))))
+    print("callbacks", mujoco.get_mjcb_passive(), mujoco.get_mjcb_control())
+""")
+
+
+def replay(tmp_path, assignments, mode):
+    run, export = tmp_path / "run", tmp_path / "export"
+    sets = [a for kv in ["input=held", *assignments] for a in ("--set", kv)]
+    assert main(["simulate", *sets, "--out", str(run)]) == 0
+    assert main(["export", *sets, "--out", str(export)]) == 0
+    script = tmp_path / "replay.py"
+    script.write_text(REPLAY)
+    actuator, column = ("user_force", "F_user") if mode == "strap" else ("user_torque", "tau_user")
+    out = subprocess.run([sys.executable, str(script), str(export / "scene.xml"),
+                          str(run / "trajectory.csv"), actuator, column],
+                         capture_output=True, text=True, check=True, cwd=tmp_path).stdout
+    lines = dict(line.split(" ", 1) for line in out.strip().splitlines())
+    assert lines.pop("callbacks") == "None None"
+    return {name: float(value) for name, value in lines.items()}, np.loadtxt(
+        run / "trajectory.csv", delimiter=",", skiprows=1)
+
+
+@pytest.mark.parametrize("case,assignments,mode", [
+    ("rigid seed workout", [], "rigid"),
+    ("rigid, force-velocity drive", ["drive=force_velocity", "omega_max=12"], "rigid"),
+    ("strap: slack phases and 3 turnarounds", ["mode=strap"], "strap"),
+    ("strap: 4 turnarounds under a constant pull, Euler",
+     ["mode=strap", "profile=constant", "amplitude=20", "reps=1", "rep_duration=8", "rest=0",
+      "integrator=euler"], "strap"),
+])
+def test_exported_model_reproduces_simulate_bit_for_bit(tmp_path, case, assignments, mode):
+    diffs, data = replay(tmp_path, assignments, mode)
+    expected = {"theta", "omega"} | ({"x_handle", "v_handle"} if mode == "strap" else set())
+    assert set(diffs) == expected
+    assert all(v == 0.0 for v in diffs.values()), (case, diffs)
+    assert np.max(np.abs(data[:, 2])) > 1.0  # the wheel moved (ω column, rad/s)
+
+
+def test_export_refuses_nothing_it_cannot_write_exactly():
+    """Values with all 17 digits round-trip; the XML check would name any that did not."""
+    xml = scene_xml(Device(inertia=1 / 3, damping=1 / 7, pulley_radius=0.1 + 0.02, mode="strap",
+                           strap_stiffness=1e4 / 3), Simulation(dt=1 / 3000, t_end=1.0))
+    assert "0.3333333333333333" in xml and "0.14285714285714285" in xml
+    assert repr(1 / 3000) in xml and repr(1e4 / 3) in xml
+
+
+def test_export_bad_input_is_one_line(tmp_path, capsys):
+    assert main(["export", "--set", "inertia=-1", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "inertia" in err[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_view_without_a_display_says_so_in_one_line(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["view", "--set", "mode=strap"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no display" in err[0]
+    with pytest.raises(ParameterError, match="no display"):
+        from flywheel_mj.export import view
+        view()
