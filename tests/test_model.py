@@ -145,3 +145,81 @@ def test_the_wheel_carries_the_plugin_and_the_models_and_runs_installed(tmp_path
     assert scene.is_relative_to(target) and library.is_relative_to(target), out
     assert (scene.parent / "README.md").is_file()
     assert peak_tension > 10.0  # the strap plugin acted
+
+
+def test_polynomial_joint_damping_is_native_drag():
+    """MuJoCo 4.0.1's joint damping="b k" gives the passive torque −(b·ω + k·ω|ω|): the law
+    the drag k (N m s²) follows, checked at ω of both signs (to round-off)."""
+    spec = build_spec(Device())
+    spec.joint("hinge").damping[1] = 1e-4
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    dof = m.joint("hinge").dofadr[0]
+    for omega in (100.0, -37.5, 0.25):
+        d.qvel[dof] = omega
+        mujoco.mj_forward(m, d)
+        expected = -(0.03 * omega + 1e-4 * omega * abs(omega))
+        assert d.qfrc_passive[dof] == pytest.approx(expected, rel=4 * np.finfo(float).eps)
+    assert m.dof_dampingpoly[dof, 0] == 1e-4
+
+
+def test_the_force_velocity_factor_is_mujocos_affine_gain():
+    """The input plugin's factor u·max(0, 1 − ω/ω_max) is what a native `general` actuator
+    with gaintype affine (gainprm 1 0 −1/ω_max) and forcerange [0, ∞) gives a pulling input
+    (Euler, held: one force evaluation per step at the step's start); the plugin exists for
+    the stage-time input that native actuators cannot take."""
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.effort import ForceVelocity
+    from flywheel_mj.params import Simulation
+    from flywheel_mj.profiles import seed_workout
+    device, sim, omega_max = Device(), Simulation(integrator="euler", input="held"), 12.0
+    traj = simulate(device, ForceVelocity(seed_workout(), omega_max), sim)
+    spec = build_spec(device)
+    old = spec.actuator("user_torque")
+    spec.delete(old)
+    a = spec.add_actuator(name="user_torque", target="hinge", trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                          gaintype=mujoco.mjtGain.mjGAIN_AFFINE, forcelimited=1,
+                          forcerange=[0.0, 1e3], ctrlrange=[-1e3, 1e3], ctrllimited=1)
+    a.gainprm[:3] = [1.0, 0.0, -1.0 / omega_max]
+    m = spec.compile()
+    m.opt.timestep, m.opt.integrator = sim.dt, mujoco.mjtIntegrator.mjINT_EULER
+    m.dof_solref[m.joint("hinge").dofadr[0], 0] = 2 * sim.dt
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    u = seed_workout()(np.arange(sim.n_steps) * sim.dt)
+    omega = [0.0]
+    for k in range(sim.n_steps):
+        d.ctrl[m.actuator("user_torque").id] = u[k]
+        mujoco.mj_step(m, d)
+        omega.append(d.qvel[m.joint("hinge").dofadr[0]])
+    assert np.all(u >= 0.0) and traj.omega.max() > 0.5 * omega_max  # the factor matters
+    # gain·ctrl with gain = 1 − ω/ω_max against ctrl·(1 − ω/ω_max): a few ulps per step
+    np.testing.assert_allclose(omega, traj.omega, rtol=0, atol=1e-12 * traj.omega.max())
+
+
+def test_the_mjx_variant_has_no_plugin_and_is_the_rigid_device():
+    """MJX runs no engine plugin: the variant is the rigid device with native motors and no
+    no-slip pass. Plain MuJoCo on it follows `simulate` of the full device to within the
+    creep of a friction constraint without the no-slip pass (measured 1.0e-8 rad/s on the
+    seed workout; bound 1e-6 rad/s, the creep speed of the soft friction under a torque
+    below τ_c is ~5.6e-8 rad/s)."""
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.mjx_variant import mjx_model
+    from flywheel_mj.params import ParameterError, Simulation
+    from flywheel_mj.profiles import seed_workout
+    m = mjx_model(Device())
+    assert (m.nplugin, m.nuserdata, m.opt.noslip_iterations) == (0, 0, 0)
+    assert not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_AUTORESET
+    sim = Simulation(input="held")
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, 0)
+    tau = seed_workout()(np.arange(sim.n_steps) * sim.dt)
+    omega = []
+    for u in tau:
+        d.ctrl[m.actuator("user_torque").id] = u
+        mujoco.mj_step(m, d)
+        omega.append(d.qvel[m.joint("hinge").dofadr[0]])
+    full = simulate(Device(), seed_workout(), sim).omega[1:]
+    assert np.max(np.abs(np.array(omega) - full)) < 1e-6
+    with pytest.raises(ParameterError, match="rigid mode only"):
+        mjx_model(Device(mode="strap"))
