@@ -34,12 +34,13 @@
 #define STRAP_NAME "flywheel.strap"
 #define STRAP_NQ 2  // stage-weighted quantities: tension T (N), torque on the wheel (N m)
 
-enum { Q_TENSION = 0, Q_STRETCH, Q_RATE, Q_PAID_OUT, Q_TORQUE, Q_LEVER_ARM };
+enum { Q_TENSION = 0, Q_STRETCH, Q_RATE, Q_PAID_OUT, Q_TORQUE, Q_LEVER_ARM, Q_COUNT };
 
 typedef struct {
   int hinge_qpos, hinge_dof, slide_qpos, slide_dof;
   mjtNum radius, length, stiffness, damping, theta_end;
   int linear;
+  int sensor_adr[Q_COUNT];  // sensordata address of the sensor reading each quantity, or -1
 } Strap;
 
 typedef struct {
@@ -67,6 +68,55 @@ static StrapState fw_strap_eval(const Strap* s, const mjData* d) {
   return st;
 }
 
+static int ends_with(const char* text, const char* suffix) {
+  size_t n = strlen(text), k = strlen(suffix);
+  return n >= k && !strcmp(text + n - k, suffix);
+}
+
+// Which quantity sensor `id` reads, from the end of its name; -1 if none.
+static int fw_strap_sensor_kind(const mjModel* m, int id) {
+  const char* name = mj_id2name(m, mjOBJ_SENSOR, id);
+  if (!name) return -1;
+  if (ends_with(name, "stretch_rate")) return Q_RATE;
+  if (ends_with(name, "tension")) return Q_TENSION;
+  if (ends_with(name, "stretch")) return Q_STRETCH;
+  if (ends_with(name, "paid_out")) return Q_PAID_OUT;
+  if (ends_with(name, "torque")) return Q_TORQUE;
+  if (ends_with(name, "lever_arm")) return Q_LEVER_ARM;
+  return -1;
+}
+
+// The sensordata address of the sensor bound to the instance for each quantity (at most
+// one sensor a quantity).
+static int fw_strap_sensors(const mjModel* m, int instance, int* adr, char* err, int errsz) {
+  for (int q = 0; q < Q_COUNT; q++) adr[q] = -1;
+  for (int j = 0; j < m->nsensor; j++) {
+    if (m->sensor_type[j] != mjSENS_PLUGIN || m->sensor_plugin[j] != instance) continue;
+    const char* name = mj_id2name(m, mjOBJ_SENSOR, j);
+    int kind = fw_strap_sensor_kind(m, j);
+    if (kind < 0) {
+      snprintf(err, errsz, "%s: sensor '%s' must be named *tension, *stretch, *stretch_rate, "
+               "*paid_out, *lever_arm or *torque", STRAP_NAME, name ? name : "(unnamed)");
+      return -1;
+    }
+    if (adr[kind] >= 0) {
+      snprintf(err, errsz, "%s: sensor '%s' reads the same quantity as another sensor of the "
+               "instance", STRAP_NAME, name ? name : "(unnamed)");
+      return -1;
+    }
+    adr[kind] = m->sensor_adr[j];
+  }
+  return 0;
+}
+
+// The parsed config is cached in the plugin state, after the stage sums: a flag, the four
+// joint addresses, r, L, k, c, the model flag. Not in plugin_data: MuJoCo's Python bindings
+// copy plugin_data verbatim when they unpickle an mjData, so a pointer kept there would be
+// freed twice. The state is restored with the rest of the mjData; a state whose cache is
+// unset (zeros written by a user) is parsed again on first use.
+#define STRAP_CACHE fw_stage_nstate(STRAP_NQ)
+#define STRAP_NCACHE (10 + Q_COUNT)
+
 static int fw_strap_parse(const mjModel* m, int instance, Strap* s, char* err, int errsz) {
   const char* p = STRAP_NAME;
   if (fw_read_joint(m, instance, p, "hinge", mjJNT_HINGE, &s->hinge_qpos, &s->hinge_dof, err, errsz) ||
@@ -87,57 +137,19 @@ static int fw_strap_parse(const mjModel* m, int instance, Strap* s, char* err, i
     return -1;
   }
   s->theta_end = s->length / s->radius;
-  return 0;
+  return fw_strap_sensors(m, instance, s->sensor_adr, err, errsz);
 }
-
-static int ends_with(const char* text, const char* suffix) {
-  size_t n = strlen(text), k = strlen(suffix);
-  return n >= k && !strcmp(text + n - k, suffix);
-}
-
-// Which quantity sensor `id` reads, from the end of its name; -1 if none.
-static int fw_strap_sensor_kind(const mjModel* m, int id) {
-  const char* name = mj_id2name(m, mjOBJ_SENSOR, id);
-  if (!name) return -1;
-  if (ends_with(name, "stretch_rate")) return Q_RATE;
-  if (ends_with(name, "tension")) return Q_TENSION;
-  if (ends_with(name, "stretch")) return Q_STRETCH;
-  if (ends_with(name, "paid_out")) return Q_PAID_OUT;
-  if (ends_with(name, "torque")) return Q_TORQUE;
-  if (ends_with(name, "lever_arm")) return Q_LEVER_ARM;
-  return -1;
-}
-
-static int fw_strap_check_sensors(const mjModel* m, int instance, char* err, int errsz) {
-  for (int j = 0; j < m->nsensor; j++) {
-    if (m->sensor_type[j] == mjSENS_PLUGIN && m->sensor_plugin[j] == instance &&
-        fw_strap_sensor_kind(m, j) < 0) {
-      const char* name = mj_id2name(m, mjOBJ_SENSOR, j);
-      snprintf(err, errsz, "%s: sensor '%s' must be named *tension, *stretch, *stretch_rate, "
-               "*paid_out, *lever_arm or *torque", STRAP_NAME, name ? name : "(unnamed)");
-      return -1;
-    }
-  }
-  return 0;
-}
-
-// The parsed config is cached in the plugin state, after the stage sums: a flag, the four
-// joint addresses, r, L, k, c, the model flag. Not in plugin_data: MuJoCo's Python bindings
-// copy plugin_data verbatim when they unpickle an mjData, so a pointer kept there would be
-// freed twice. The state is restored with the rest of the mjData; a state whose cache is
-// unset (zeros written by a user) is parsed again on first use.
-#define STRAP_CACHE fw_stage_nstate(STRAP_NQ)
-#define STRAP_NCACHE 10
 
 static int fw_strap_nstate(const mjModel* m, int instance) { return STRAP_CACHE + STRAP_NCACHE; }
 
 static int fw_strap_nsensordata(const mjModel* m, int instance, int sensor_id) { return 1; }
 
 static void fw_strap_store(const Strap* s, mjtNum* cache) {
-  const mjtNum values[STRAP_NCACHE] = {
+  const mjtNum values[10] = {
       1.0, s->hinge_qpos, s->hinge_dof, s->slide_qpos, s->slide_dof,
       s->radius, s->length, s->stiffness, s->damping, s->linear};
-  memcpy(cache, values, sizeof(values));
+  memcpy(cache, values, sizeof(mjtNum) * 10);
+  for (int q = 0; q < Q_COUNT; q++) cache[10 + q] = s->sensor_adr[q];
 }
 
 static Strap fw_strap_get(const mjModel* m, mjData* d, int instance) {
@@ -158,6 +170,7 @@ static Strap fw_strap_get(const mjModel* m, mjData* d, int instance) {
   s.stiffness = cache[7];
   s.damping = cache[8];
   s.linear = (int)cache[9];
+  for (int q = 0; q < Q_COUNT; q++) s.sensor_adr[q] = (int)cache[10 + q];
   s.theta_end = s.length / s.radius;
   return s;
 }
@@ -165,8 +178,7 @@ static Strap fw_strap_get(const mjModel* m, mjData* d, int instance) {
 static int fw_strap_init(const mjModel* m, mjData* d, int instance) {
   char err[300];
   Strap s;
-  if (fw_strap_parse(m, instance, &s, err, sizeof(err)) ||
-      fw_strap_check_sensors(m, instance, err, sizeof(err))) {
+  if (fw_strap_parse(m, instance, &s, err, sizeof(err))) {
     mju_warning("%s", err);
     return -1;
   }
@@ -198,13 +210,10 @@ static void fw_strap_compute(const mjModel* m, mjData* d, int instance, int capa
     fw_stage_add(state, STRAP_NQ, weight, q);
   }
   if (capability_bit & mjPLUGIN_SENSOR) {
-    const mjtNum value[6] = {st.tension, st.stretch, st.rate, st.paid_out,
-                             st.slope * st.tension, st.slope};
-    for (int j = 0; j < m->nsensor; j++) {
-      if (m->sensor_type[j] == mjSENS_PLUGIN && m->sensor_plugin[j] == instance) {
-        int kind = fw_strap_sensor_kind(m, j);
-        d->sensordata[m->sensor_adr[j]] = kind >= 0 ? value[kind] : 0.0;
-      }
+    const mjtNum value[Q_COUNT] = {st.tension, st.stretch, st.rate, st.paid_out,
+                                   st.slope * st.tension, st.slope};
+    for (int q = 0; q < Q_COUNT; q++) {
+      if (s->sensor_adr[q] >= 0) d->sensordata[s->sensor_adr[q]] = value[q];
     }
   }
 }
@@ -220,7 +229,9 @@ void fw_register_strap(void) {
   plugin.capabilityflags = mjPLUGIN_PASSIVE | mjPLUGIN_SENSOR;
   plugin.nattribute = sizeof(strap_attributes) / sizeof(strap_attributes[0]);
   plugin.attributes = strap_attributes;
-  plugin.needstage = mjSTAGE_VEL;
+  // The sensors read qpos and qvel only (no derived velocity quantities), so they are
+  // computed with the position-stage sensors.
+  plugin.needstage = mjSTAGE_POS;
   plugin.nstate = fw_strap_nstate;
   plugin.nsensordata = fw_strap_nsensordata;
   plugin.init = fw_strap_init;
