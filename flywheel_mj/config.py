@@ -9,7 +9,7 @@ Tables and keys (SI units)::
                   handle force in N, default 1.8 N m / pulley_radius), rep_duration,
                   rep_starts (a list) or reps + rest, rise, fall (trapezoid only)
     [simulation]  dt, t_end, integrator (euler | implicitfast | rk4 | discrete),
-                  input (continuous | held)
+                  input (continuous | held), events (locate | off)
 
 A ``--set`` key may be bare (``inertia=0.2``) or qualified (``device.inertia=0.2``);
 its value is read as a TOML value (``rep_starts=[0, 3, 6]``, ``integrator=rk4``).

@@ -52,8 +52,8 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 #: Offsets in a plugin instance's state (plugin/stage.h): the last step's stage-weighted
 #: quantities start at 2 + n for an instance accumulating n of them.
-_LAST_INPUT = 2 + 1          # flywheel.input: the applied force
-_LAST_STRAP = 2 + 2          # flywheel.strap: tension, then torque on the wheel
+LAST_INPUT = 2 + 1  # flywheel.input: the applied force
+LAST_STRAP = 2 + 3  # flywheel.strap: the tension, the torque on the wheel, k·s + c·ṡ
 
 
 class SimulationDiverged(RuntimeError):
@@ -102,6 +102,17 @@ class Layout:
 
     def actuator_name(self, actuator: int) -> str:
         return USER_TORQUE if actuator == self.user_torque else USER_FORCE
+
+    def input_record(self, actuator: int) -> int:
+        """Index, in a full physics state, of the force `actuator` applied over the last
+        step (stage-weighted: N m or N)."""
+        return self.state_plugin + self.input_state[actuator] + LAST_INPUT
+
+    @property
+    def strap_record(self) -> int:
+        """Index, in a full physics state, of the strap's stage-weighted tension over the
+        last step (N); its torque on the wheel (N m) and k·s + c·ṡ (N) follow."""
+        return self.state_plugin + self.strap_state + LAST_STRAP
 
 
 def _instance(model: mujoco.MjModel, name: str) -> int:
@@ -193,18 +204,23 @@ def _check_warnings(data: mujoco.MjData, sim: Simulation) -> None:
             f"{sim.integrator}; try a smaller dt)")
 
 
-def _final_sensors(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray) -> np.ndarray:
+def _final_sensors(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
+                   control: np.ndarray | None = None) -> np.ndarray:
+    """The sensors at `state`, with the per-step `control` vector (`CONTROL_SPEC`) applied."""
     mujoco.mj_setState(model, data, state, STATE_SPEC)
+    if control is not None:
+        mujoco.mj_setState(model, data, control, CONTROL_SPEC)
     mujoco.mj_forward(model, data)
     return data.sensordata.copy()
 
 
 def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
-              controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              controls: np.ndarray, stepper=None) -> tuple[np.ndarray, np.ndarray]:
     """The plain `mj_step` loop over `controls` ((N, nu + nuserdata), `CONTROL_SPEC`).
 
-    Returns the full physics states (N + 1, nstate) and the sensor values at those states
-    (N + 1, nsensordata).
+    With an `flywheel_mj.events.EventStepper`, a step whose end state shows an event inside
+    it is taken again by the stepper, which locates the event. Returns the full physics
+    states (N + 1, nstate) and the sensor values at those states (N + 1, nsensordata).
     """
     data = mujoco.MjData(model)
     mujoco.mj_setState(model, data, init, STATE_SPEC)
@@ -220,23 +236,72 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
         step(model, data)
         sensors[k] = data.sensordata  # computed at the step's start: state k
         get(model, data, states[k + 1], STATE_SPEC)
+        if stepper is None:
+            continue
+        # the sensors of state k + 1 as the next step computes them (the state is unchanged)
+        ctrl[:] = controls[min(k + 1, n - 1), :nu]
+        userdata[:] = controls[min(k + 1, n - 1), nu:]
+        mujoco.mj_forward(model, data)
+        pair = stepper.samples(states[k:k + 2], np.stack([sensors[k], data.sensordata]))
+        if stepper.detect({key: v[0] for key, v in pair.items()},
+                          {key: v[1] for key, v in pair.items()}):
+            mujoco.mj_setState(model, data, states[k], STATE_SPEC)
+            stepper.step(data, k)
+            get(model, data, states[k + 1], STATE_SPEC)
     _check_warnings(data, sim)
-    sensors[n] = _final_sensors(model, data, states[n])
+    sensors[n] = _final_sensors(model, data, states[n], controls[n - 1])
     return states, sensors
 
 
+#: Steps per `mujoco.rollout` call when events are located: after an event the next chunk
+#: starts small and doubles, so a step straddling an event wastes at most one chunk.
+CHUNK_STEPS = (32, 512)
+
+
 def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls: np.ndarray,
-             *, nthread: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """`mujoco.rollout` over `controls`; the same returns as `run_plain`, bit for bit."""
+             stepper=None) -> tuple[np.ndarray, np.ndarray]:
+    """`mujoco.rollout` over `controls`; the same returns as `run_plain`, bit for bit.
+
+    With an event stepper the run goes in chunks: each chunk's first step that straddles an
+    event is taken again by the stepper, and the next chunk starts after it.
+    """
     data = mujoco.MjData(model)
     n = len(controls)
-    state = np.empty((1, n, len(init)))
-    sensordata = np.empty((1, n, model.nsensordata))
-    rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
-                    nstep=n, skip_checks=True, state=state, sensordata=sensordata)
-    _check_warnings(data, sim)
-    states = np.concatenate((init[None, :], state[0]))
-    sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
+    if stepper is None:
+        state = np.empty((1, n, len(init)))
+        sensordata = np.empty((1, n, model.nsensordata))
+        rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
+                        nstep=n, skip_checks=True, state=state, sensordata=sensordata)
+        _check_warnings(data, sim)
+        states = np.concatenate((init[None, :], state[0]))
+        sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
+        return states, sensors
+    states = np.empty((n + 1, len(init)))
+    sensors = np.empty((n + 1, model.nsensordata))
+    states[0] = init
+    probe, handler = mujoco.MjData(model), mujoco.MjData(model)
+    k, chunk, warm = 0, CHUNK_STEPS[0], np.zeros((1, model.nv))
+    while k < n:
+        c = min(chunk, n - k)
+        state = np.empty((1, c, len(init)))
+        sensordata = np.empty((1, c, model.nsensordata))
+        rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
+                        control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
+                        skip_checks=True, state=state, sensordata=sensordata)
+        _check_warnings(data, sim)
+        states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
+        sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
+        j = stepper.first_event(states[k:k + c + 1], sensors[k:k + c + 1])
+        if j is None:
+            warm = data.qacc_warmstart[None, :].copy()
+            k, chunk = k + c, min(2 * chunk, CHUNK_STEPS[1])
+            continue
+        mujoco.mj_setState(model, handler, states[k + j], STATE_SPEC)
+        stepper.step(handler, k + j)
+        mujoco.mj_getState(model, handler, states[k + j + 1], STATE_SPEC)
+        warm = handler.qacc_warmstart[None, :].copy()
+        k, chunk = k + j + 1, CHUNK_STEPS[0]
+    sensors[n] = _final_sensors(model, probe, states[n], controls[n - 1])
     return states, sensors
 
 
@@ -287,28 +352,36 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     controls = control_matrix(model, actuator, starts, stages, sim,
                               omega_max=drive.omega_max if drive else 0.0)
     init = initial_state(model, omega0=omega0)
-    states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls)
+    stepper = None
+    if sim.events == "locate":
+        from .events import EventStepper
+        stepper = EventStepper(model, controls, actuator, dt=sim.dt, friction=device.friction,
+                               inertia=device.inertia, strap=strap_mode, layout=lay,
+                               profile=(drive.base if drive else profile) if stages is not None else None,
+                               stages=stages)
+    states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls, stepper)
     _check_finite(states, sim)
-    plugin_state = states[1:, lay.state_plugin:]
-    applied = plugin_state[:, lay.input_state[actuator] + _LAST_INPUT].copy()
+    applied = states[1:, lay.input_record(actuator)].copy()
     t = sim.times
     qpos = states[:, lay.state_qpos:lay.state_qpos + model.nq]
     qvel = states[:, lay.state_qvel:lay.state_qvel + model.nv]
     theta, omega = qpos[:, lay.hinge_qpos].copy(), qvel[:, lay.hinge_dof].copy()
     u = np.asarray(drive.torque_at(t, omega) if drive else profile(t), dtype=float)
     windows = profile.windows() if hasattr(profile, "windows") else ()
-    meta = {"source": "mujoco", "mode": device.mode, "mujoco": mujoco.__version__}
+    meta = {"source": "mujoco", "mode": device.mode, "mujoco": mujoco.__version__,
+            "events": sim.events}
+    if stepper is not None:
+        meta["located_events"] = list(stepper.log)
     if not strap_mode:
         return Trajectory(t=t, theta=theta, omega=omega, tau_user=u, tau_step=applied,
                           device=device, sim=sim, windows=windows, meta=meta)
-    strap_last = lay.strap_state + _LAST_STRAP
+    record = lay.strap_record
     tension = sensors[:, lay.sensors[STRAP_TENSION]].copy()
     traj = StrapTrajectory(
         t=t, theta=theta, omega=omega, tau_user=sensors[:, lay.sensors[STRAP_TORQUE]].copy(), device=device,
         sim=sim, windows=windows, meta=meta, x=qpos[:, lay.handle_qpos].copy(),
         v=qvel[:, lay.handle_dof].copy(), force_user=u, force_step=applied,
-        tension_step=plugin_state[:, strap_last].copy(),
-        tau_step=plugin_state[:, strap_last + 1].copy(),
+        tension_step=states[1:, record].copy(), tau_step=states[1:, record + 1].copy(),
         stretch=sensors[:, lay.sensors[STRAP_STRETCH]].copy(),
         stretch_rate=sensors[:, lay.sensors[STRAP_STRETCH_RATE]].copy(),
         paid_out=sensors[:, lay.sensors[STRAP_PAID_OUT]].copy(), tension=tension)

@@ -41,8 +41,11 @@ STRAP_STRETCH_RATE = "strap_stretch_rate"
 STRAP_PAID_OUT = "strap_paid_out"
 STRAP_LEVER_ARM = "strap_lever_arm"  #: p′(θ) = dp/dθ, m
 STRAP_TORQUE = "strap_torque"  #: the strap's torque on the wheel, N m
+STRAP_UNCLIPPED = "strap_unclipped_tension"  #: k·s + c·ṡ, N (negative while slack)
 #: userdata slots (a, b, v_max, hold) of each user actuator's input (see models/flywheel.xml).
 INPUT_SLOTS = {USER_TORQUE: 0, USER_FORCE: 4}
+#: userdata slots of the strap's branch locks (tension law, side; models/README.md).
+STRAP_LOCK_SLOT = 8
 
 
 def model_dir() -> Path:

@@ -126,6 +126,9 @@ class Device:
 
 INTEGRATORS = ("euler", "implicitfast", "rk4", "discrete")
 INPUT_MODES = ("continuous", "held")
+#: locate: steps are cut at every event inside them (a stop, a breakaway, slack ↔ taut, the
+#: turnaround) and finished to the grid; off: MuJoCo's fixed step as it is.
+EVENT_MODES = ("locate", "off")
 
 
 @dataclass(frozen=True)
@@ -134,12 +137,16 @@ class Simulation:
 
     input = "continuous": the integrator sees τ_user at its own stage times.
     input = "held": τ_user(t_k) is held constant over each step (zero-order hold).
+    events = "locate": a step with an event inside it (the wheel stopping or breaking
+    away, the strap going slack or taut, the yo-yo turnaround) is cut at the event, located
+    to round-off, and finished to the grid (`flywheel_mj.events`); "off": the fixed step.
     """
 
     dt: float = _param(1e-3, "s", 0.0, 0.1, "time step", low_open=True)
     t_end: float = _param(8.0, "s", 0.0, 1e5, "duration", low_open=True)
     integrator: str = "rk4"
     input: str = "continuous"
+    events: str = "locate"
 
     def __post_init__(self):
         _validate_numeric(self)
@@ -149,6 +156,9 @@ class Simulation:
         if self.input not in INPUT_MODES:
             raise ParameterError(
                 f"input must be one of {', '.join(INPUT_MODES)} (got {self.input!r})")
+        if self.events not in EVENT_MODES:
+            raise ParameterError(
+                f"events must be one of {', '.join(EVENT_MODES)} (got {self.events!r})")
         if self.dt > self.t_end:
             raise ParameterError(
                 f"dt must not exceed t_end = {self.t_end:g} s (got dt = {self.dt:g} s)")

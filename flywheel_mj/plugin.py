@@ -21,7 +21,8 @@ from pathlib import Path
 STRAP_PLUGIN = "flywheel.strap"
 INPUT_PLUGIN = "flywheel.input"
 #: Their config attributes, in the order the plugins declare them (plugin/strap.c, input.c).
-STRAP_ATTRIBUTES = ("hinge", "slide", "radius", "length", "stiffness", "damping", "model")
+STRAP_ATTRIBUTES = ("hinge", "slide", "radius", "length", "stiffness", "damping", "model",
+                    "userdata")
 INPUT_ATTRIBUTES = ("userdata",)
 
 _handle: ctypes.CDLL | None = None

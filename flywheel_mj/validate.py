@@ -1,9 +1,12 @@
 """Cross-validation of MuJoCo against the ODE reference: `flywheel-mj validate`.
 
-Every scenario runs for each integrator and input mode at dt = 1 ms. A row reports
-the max absolute and relative error of ω and K against the reference fed the same
-input, the energy-balance residual, and the observed convergence order as dt halves.
-Each tolerance below says why it is what it is; a row fails if any check misses.
+Every scenario runs for each integrator and input mode at dt = 1 ms with events located
+(``events = locate``, the default); the scenarios with events (stops, breakaways, slack ↔
+taut, turnarounds) run again with MuJoCo's fixed step (``events = off``), so the table
+shows what locating them buys. A row reports the max absolute and relative error of ω and
+K against the reference fed the same input, the energy-balance residual, and the observed
+convergence order as dt halves. Each tolerance below says why it is what it is; a row
+fails if any check misses.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from .agreement import compare
 from .driver import simulate
 from .effort import ForceVelocity
 from .model import compile_model
-from .params import INPUT_MODES, INTEGRATORS, Device, Simulation
+from .params import EVENT_MODES, INPUT_MODES, INTEGRATORS, Device, Simulation
 from .profiles import ConstantPulse, PulseTrain, SinePulse, seed_workout, zero_profile
 
 SEED = Device()
@@ -106,6 +109,26 @@ def stiff_bound(dev: Device, force: float, duration: float) -> float:
     return 3 * m * big * (math.pi * force / duration) / ((m + big) ** 2 * r * dev.strap_stiffness)
 
 
+def ringing_bound(dev: Device, ref, dt: float) -> float:
+    """max|Δω| (rad/s) RK4 leaves after the strap's kinks once they are located: each
+    turnaround (the damper's tension jumps by ΔT = 2c·r·|ω|) and each snap taut (ΔT = c·ṡ)
+    sets the strap ringing at ω_n with a wheel-speed amplitude of about r·ΔT/(I·ω_n); RK4
+    misrepresents a ringing by (ω_n·h)⁴/120 per radian of it, and the ringing lasts about
+    1/ζ radians (ζ its damping ratio), so each kink leaves (ω_n h)⁴/(120 ζ)·r·ΔT/(I·ω_n).
+    The bound adds that over the reference's kinks (an estimate of the error's size: the
+    check allows twice it, and the observed order must be 4)."""
+    from .reference import damping_ratio, natural_frequency
+    wn, zeta = natural_frequency(dev), damping_ratio(dev)
+    per = (wn * dt) ** 4 / (120.0 * zeta) * dev.pulley_radius / (dev.inertia * wn)
+    total = 0.0
+    for t, kind in ref.events:
+        if kind == "turnaround":
+            total += per * 2 * dev.strap_damping * dev.pulley_radius * abs(np.interp(t, ref.t, ref.omega))
+        elif kind == "taut":
+            total += per * dev.strap_damping * abs(np.interp(t, ref.t, ref.stretch_rate))
+    return float(total)
+
+
 def turnaround_bound(dev: Device, ref, dt: float) -> float:
     """max|Δω| (rad/s) the yo-yo's kinks allow a fixed step: at each turnaround ṡ jumps by
     2r|ω|, so the damper's tension jumps by 2c·r·|ω|; a step that straddles it applies the
@@ -133,6 +156,7 @@ class Row:
     scenario: str
     integrator: str
     input: str
+    events: str               #: locate | off
     reference: str
     max_abs_omega: float
     max_rel_omega: float
@@ -150,21 +174,24 @@ class Row:
         return all(c.passed for c in self.checks)
 
 
-def _error(scn: Scenario, integrator: str, input_mode: str, dt: float) -> tuple:
-    sim = Simulation(dt=dt, t_end=scn.t_end, integrator=integrator, input=input_mode)
+def _error(scn: Scenario, integrator: str, input_mode: str, dt: float, events: str = "locate") -> tuple:
+    sim = Simulation(dt=dt, t_end=scn.t_end, integrator=integrator, input=input_mode, events=events)
     model = compile_model(scn.device)
     traj = simulate(scn.device, scn.profile, sim, omega0=scn.omega0, model=model)
     return traj, compare(traj, _reference(scn, input_mode, dt, len(traj.t)))
 
 
-def _observed_order(scn, integrator, input_mode) -> float | None:
+def _observed_order(scn, integrator, input_mode, events="locate") -> float | None:
     if scn.kind == "stiff":
         return None  # the gap to the rigid model does not vanish with dt
+    if events == "off" and not scn.smooth:
+        return None  # the step's position against the kink sets the error, not dt alone
     h, h2 = (STRAP_ORDER_DT if scn.device.mode == "strap"
              else ORDER_DT["rk4" if integrator == "rk4" else "one-stage"])
-    e1 = _error(scn, integrator, input_mode, h)[1].max_abs_omega
-    e2 = _error(scn, integrator, input_mode, h2)[1].max_abs_omega
-    if e1 == 0.0 or e2 == 0.0 or min(e1, e2) < 1e-13:  # exact or round-off: no order to see
+    e1 = _error(scn, integrator, input_mode, h, events)[1].max_abs_omega
+    e2 = _error(scn, integrator, input_mode, h2, events)[1].max_abs_omega
+    floor = 1e-12 * max(abs(scn.omega0), 1.0)  # round-off of ~1e4 steps: no order to see
+    if e1 == 0.0 or e2 == 0.0 or max(e1, e2) < floor:
         return None
     return math.log2(e1 / e2)
 
@@ -185,27 +212,34 @@ def checks_for(scn: Scenario, row: Row) -> list[Check]:
     if lossless and getattr(scn.profile, "starts", None) == ():
         out.append(Check("max |ω − ω0| (rad/s)", row.max_abs_omega, 0.0, 0.0,
                          "no torque, no loss: every integrator must keep ω exactly"))
+    located = row.events == "locate"
     if rk4 and d.friction == 0.0:
         out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-9,
                          "RK4 local error O(h⁵): at h = 1 ms it is at round-off (~1e-15); "
                          "1e-9 allows round-off to build up over the run"))
-    if rk4 and d.friction > 0.0 and row.n_stops == 0:
+    if rk4 and d.friction > 0.0 and located:
+        out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-8,
+                         "every stop and breakaway located to round-off and stepped to, the "
+                         "Coulomb torque applied as a constant while slipping: what is left is "
+                         "RK4's own error between events, O(h⁴), ~1e-11 at 1 ms (measured)"))
+    if rk4 and d.friction > 0.0 and not located and row.n_stops == 0:
         out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-5,
                          "friction made hard (impedance 0.9999, time constant 2·dt, one no-slip "
                          "iteration): exact τ_c while slipping and exactly still while stuck; "
                          "measured ~7e-9 on the seed"))
-    if rk4 and d.friction > 0.0 and row.n_stops > 0:
+    if rk4 and d.friction > 0.0 and not located and row.n_stops > 0:
         bound = d.friction * DT / (d.inertia * row.omega_scale)
         out.append(Check("max rel ω error", row.max_rel_omega, 0.0, bound,
                          "a stop from slipping puts the jump of the friction torque at ω = 0 "
                          "inside one step, which RK4's stages cannot resolve: each stop costs "
                          "up to one step's friction impulse, τ_c·h/I (relative to max|ω|). "
                          "Above the 1e-5 that holds without stops; first order in h"))
-    if scn.smooth and row.order is not None:
+    if row.order is not None:
         if rk4:
             out.append(Check("observed order", row.order, 3.7, 4.3,
                              "RK4 is 4th order when its stages see τ at their own times "
-                             "(continuous) or the reference gets the same held input"))
+                             "(continuous) or the reference gets the same held input, and "
+                             "with events located, also across stops and breakaways"))
         else:
             out.append(Check("observed order", row.order, 0.9, 1.1,
                              "one-stage integrators (semi-implicit Euler, implicitfast, discrete) "
@@ -218,6 +252,7 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
     out = [Check("balance residual / max(∫|F·v|dt, 1 J)", row.balance_residual / scale, 0.0, 1e-9,
                  "W = ΔK_handle + ΔK_wheel + ΔU + D holds to round-off with the integrator-"
                  "matched estimators (the integrator's error sits in the strap's dissipation)")]
+    located = row.events == "locate"
     if scn.kind == "strap" and scn.smooth:
         if rk4:
             out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-8,
@@ -229,15 +264,32 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
                              "no kinks (linear strap, no turnaround, no friction): the "
                              "integrator's own order (one-stage + held: reported only; at "
                              "ω_n·h = 0.32 its h² term still shows, 1.16 measured)"))
-    elif scn.kind == "strap":  # slack phases
+    elif scn.kind == "strap" and located:  # slack phases, located
+        if rk4:
+            out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-8,
+                             "each slack ↔ taut switch located and stepped to: the tension's "
+                             "slope kink no longer falls inside a step; measured 7e-10 (continuous)"
+                             " and 4e-9 (held: a sharper snap taut)"))
+        if row.order is not None:
+            lo, hi = (3.7, 4.3) if rk4 else (0.9, 1.1)
+            out.append(Check("observed order", row.order, lo, hi,
+                             "with the switches located, the integrator's own order"))
+    elif scn.kind == "strap":  # slack phases, fixed step
         if rk4:
             out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-7,
                              "the tension's slope jumps at every slack ↔ taut switch, which "
                              "a fixed step straddles: RK4 drops to second order there; measured 3e-9"))
-        if row.order is not None and (rk4 or row.input == "continuous"):
-            lo, hi = (1.5, 2.5) if rk4 else (0.9, 1.1)
-            out.append(Check("observed order", row.order, lo, hi,
-                             "RK4: second order (slope kinks at slack ↔ taut); one-stage: first order"))
+    elif scn.kind == "yo-yo" and located:
+        if rk4:
+            out.append(Check("max |Δω| / (2 × ringing estimate)", row.max_abs_omega / (2 * row.bound),
+                             0.0, 1.0,
+                             "the turnarounds and snaps located: what is left is RK4's error on the "
+                             "strap ringing they set off (ω_n·h = 0.32 at 1 ms), estimated in "
+                             "`ringing_bound`; the 1e-8 of smooth rows is not reached at 1 ms "
+                             "(measured 1.4e-5 relative, 5e-8 at 0.25 ms)"))
+            if row.order is not None:
+                out.append(Check("observed order", row.order, 3.7, 4.3,
+                                 "with every kink located, RK4's own fourth order"))
     elif scn.kind == "yo-yo":
         out.append(Check("max |Δω| / turnaround bound", row.max_abs_omega / row.bound, 0.0, 1.0,
                          "each turnaround makes the damper's tension jump by 2c·r·|ω|, which a "
@@ -251,8 +303,9 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
     return out
 
 
-def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool = True) -> Row:
-    traj, agree = _error(scn, integrator, input_mode, DT)
+def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool = True,
+            events: str = "locate") -> Row:
+    traj, agree = _error(scn, integrator, input_mode, DT, events)
     if scn.device.mode == "strap":
         work_scale = float(np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt)
     else:
@@ -263,13 +316,14 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
     residual = (abs(traj.work[-1] - (traj.K[-1] - traj.K[0])) if lossless
                 else traj.balance_residual())
     stuck = agree.reference.stuck
-    row = Row(scn.name, integrator, input_mode, scn.reference, agree.max_abs_omega,
+    row = Row(scn.name, integrator, input_mode, events, scn.reference, agree.max_abs_omega,
               agree.max_rel_omega, agree.max_rel_kinetic, residual, work_scale,
-              _observed_order(scn, integrator, input_mode) if with_order else None,
+              _observed_order(scn, integrator, input_mode, events) if with_order else None,
               n_stops=int(np.count_nonzero(~stuck[:-1] & stuck[1:])),
               omega_scale=float(np.max(np.abs(agree.reference.omega))))
     if scn.kind == "yo-yo":
-        row.bound = turnaround_bound(scn.device, agree.reference, DT)
+        row.bound = (ringing_bound if events == "locate" else turnaround_bound)(
+            scn.device, agree.reference, DT)
     elif scn.kind == "stiff":
         row.bound = stiff_bound(scn.device, scn.profile.pulse.amplitude, scn.profile.pulse.duration)
     row.checks = checks_for(scn, row)
@@ -285,14 +339,14 @@ class Report:
         return all(r.passed for r in self.rows)
 
     def table(self) -> str:
-        head = (f"{'scenario':<24} {'integrator':<12} {'input':<10} {'max|Δω| rad/s':>13} "
+        head = (f"{'scenario':<24} {'integrator':<12} {'input':<10} {'events':<6} {'max|Δω| rad/s':>13} "
                 f"{'rel ω':>9} {'rel K':>9} {'balance J':>9} {'order':>6}  result")
         lines = [head, "-" * len(head)]
         for r in self.rows:
             order = "—" if r.order is None else f"{r.order:.2f}"
             failed = [c.name for c in r.checks if not c.passed]
             result = "ok" if not failed else "FAIL: " + "; ".join(failed)
-            lines.append(f"{r.scenario:<24} {r.integrator:<12} {r.input:<10} {r.max_abs_omega:>13.3e} "
+            lines.append(f"{r.scenario:<24} {r.integrator:<12} {r.input:<10} {r.events:<6} {r.max_abs_omega:>13.3e} "
                          f"{r.max_rel_omega:>9.2e} {r.max_rel_kinetic:>9.2e} {r.balance_residual:>9.1e} "
                          f"{order:>6}  {result}")
         n_fail = sum(not r.passed for r in self.rows)
@@ -307,13 +361,17 @@ class Report:
 
 def run_validation(*, quick: bool = False, scenarios=SCENARIOS,
                    progress: Callable[[str], None] | None = None) -> Report:
-    """Run every scenario × integrator × input mode; `quick` skips the order runs."""
+    """Run every scenario × integrator × input mode with events located, and those with
+    events again with the fixed step; `quick` skips the order runs."""
     rows = []
-    total = len(scenarios) * len(INTEGRATORS) * len(INPUT_MODES)
-    for scn in scenarios:
+    plan = [(scn, events) for scn in scenarios for events in EVENT_MODES
+            if events == "locate" or not scn.smooth]
+    total = len(plan) * len(INTEGRATORS) * len(INPUT_MODES)
+    for scn, events in plan:
         for integrator in INTEGRATORS:
             for input_mode in INPUT_MODES:
-                rows.append(run_row(scn, integrator, input_mode, with_order=not quick))
+                rows.append(run_row(scn, integrator, input_mode, with_order=not quick, events=events))
                 if progress:
-                    progress(f"validate: {len(rows)}/{total} {scn.name}, {integrator}, {input_mode}")
+                    progress(f"validate: {len(rows)}/{total} {scn.name}, {integrator}, {input_mode}, "
+                             f"events {events}")
     return Report(rows)

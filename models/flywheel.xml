@@ -30,6 +30,7 @@
         <config key="stiffness" value="2e4"/>
         <config key="damping" value="50"/>
         <config key="model" value="tension"/>
+        <config key="userdata" value="8"/>
       </instance>
     </plugin>
     <!-- The user's inputs (actuators below). -->
@@ -41,8 +42,10 @@
        since the step's start (so RK4's stages see the input at their own times), and, with
        v_max > 0, a force-velocity factor max(0, 1 − v/v_max) on a pulling input, at each
        stage (hold = 0) or held from the step's start (hold = 1). All zero (nothing written):
-       ctrl held over the step, as for a motor. -->
-  <size nuserdata="8"/>
+       ctrl held over the step, as for a motor. Slots 8, 9: the strap's branch locks (tension
+       law, side; models/README.md), written only by a driver that locates the strap's
+       kinks in time; 0: the law as stated. -->
+  <size nuserdata="10"/>
 
   <!-- RK4 at 1 ms is the default; the driver sets integrator and timestep per run.
        Autoreset is disabled so that a diverging run leaves NaN behind instead of
@@ -178,6 +181,7 @@
     <plugin name="strap_paid_out" instance="strap"/>
     <plugin name="strap_lever_arm" instance="strap"/>
     <plugin name="strap_torque" instance="strap"/>
+    <plugin name="strap_unclipped_tension" instance="strap"/>
   </sensor>
 
   <keyframe>

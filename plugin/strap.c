@@ -14,14 +14,23 @@
 // winding on itself, a conical drum) replaces it with p(θ) = ∫ r and p′(θ) = ±r(θ).
 //
 // Config attributes (SI): hinge, slide (joint names), radius r (m), length L (m),
-// stiffness k (N/m), damping c (N s/m), model ("tension" or "linear", default tension).
+// stiffness k (N/m), damping c (N s/m), model ("tension" or "linear", default tension),
+// userdata (optional: the address of two userdata slots, the branch locks below).
+//
+// Branch locks, for a driver that locates the law's kinks in time: with userdata[adr] = +1
+// the tension is k·s + c·ṡ even where negative (the taut branch continued), with −1 it is
+// 0 (the slack branch); with userdata[adr + 1] = ±1 the side σ is held at that value, so
+// p(θ) = L − σ·r·(θ − θ_end) continues smoothly through the turnaround. 0 (the default,
+// and what any tool that does not write userdata leaves): the law as stated.
 // Sensors bound to the instance are told apart by the end of their names: *tension (N),
 // *stretch (m), *stretch_rate (m/s), *paid_out (m), *lever_arm (p′(θ), m: +r while the
 // strap pays out as θ grows, −r past the turnaround), *torque (the strap's torque on the
-// wheel, p′(θ)·T, N m), each of dimension 1.
-// Plugin state: the stage-weighted tension and wheel torque of the current and the last
-// step (stage.h), i.e. what the integrator applied, for an exact energy account; then the
-// parsed config (see fw_strap_get).
+// wheel, p′(θ)·T, N m), *unclipped_tension (k·s + c·ṡ, N: negative while slack), each of
+// dimension 1.
+// Plugin state: the stage-weighted tension, wheel torque and k·s + c·ṡ of the current and
+// the last step (stage.h): what the integrator applied, for an exact energy account (and,
+// where the tension and k·s + c·ṡ differ, a sign that some stage of the step was slack);
+// then the parsed config (see fw_strap_get).
 
 #include <stdio.h>
 #include <string.h>
@@ -32,26 +41,35 @@
 #include "stage.h"
 
 #define STRAP_NAME "flywheel.strap"
-#define STRAP_NQ 2  // stage-weighted quantities: tension T (N), torque on the wheel (N m)
+// stage-weighted quantities: tension T (N), torque on the wheel (N m), k·s + c·ṡ (N)
+#define STRAP_NQ 3
 
-enum { Q_TENSION = 0, Q_STRETCH, Q_RATE, Q_PAID_OUT, Q_TORQUE, Q_LEVER_ARM, Q_COUNT };
+enum { Q_TENSION = 0, Q_STRETCH, Q_RATE, Q_PAID_OUT, Q_TORQUE, Q_LEVER_ARM, Q_UNCLIPPED,
+       Q_COUNT };
 
 typedef struct {
   int hinge_qpos, hinge_dof, slide_qpos, slide_dof;
   mjtNum radius, length, stiffness, damping, theta_end;
   int linear;
+  int userdata;             // address of the two branch locks in userdata, or -1
   int sensor_adr[Q_COUNT];  // sensordata address of the sensor reading each quantity, or -1
 } Strap;
 
 typedef struct {
-  mjtNum paid_out, slope, stretch, rate, tension;
+  mjtNum paid_out, slope, stretch, rate, unclipped, tension;
 } StrapState;
 
 static const char* strap_attributes[] = {"hinge", "slide", "radius", "length",
-                                         "stiffness", "damping", "model"};
+                                         "stiffness", "damping", "model", "userdata"};
 
-// Paid-out length p(θ) and its slope p′(θ) = dp/dθ (m, m/rad).
-static void fw_strap_payout(const Strap* s, mjtNum theta, mjtNum* p, mjtNum* slope) {
+// Paid-out length p(θ) and its slope p′(θ) = dp/dθ (m, m/rad); `side` ≠ 0 holds σ.
+static void fw_strap_payout(const Strap* s, mjtNum theta, mjtNum side, mjtNum* p,
+                            mjtNum* slope) {
+  if (side != 0.0) {
+    *p = s->length - side * s->radius * (theta - s->theta_end);
+    *slope = -side * s->radius;
+    return;
+  }
   mjtNum sigma = theta > s->theta_end ? 1.0 : -1.0;
   *p = s->length - s->radius * fabs(theta - s->theta_end);
   *slope = -sigma * s->radius;
@@ -59,12 +77,24 @@ static void fw_strap_payout(const Strap* s, mjtNum theta, mjtNum* p, mjtNum* slo
 
 static StrapState fw_strap_eval(const Strap* s, const mjData* d) {
   StrapState st;
+  mjtNum law = 0.0, side = 0.0;
+  if (s->userdata >= 0) {
+    law = d->userdata[s->userdata];
+    side = d->userdata[s->userdata + 1];
+  }
   mjtNum theta = d->qpos[s->hinge_qpos];
-  fw_strap_payout(s, theta, &st.paid_out, &st.slope);
+  fw_strap_payout(s, theta, side, &st.paid_out, &st.slope);
   st.stretch = d->qpos[s->slide_qpos] - st.paid_out;
   st.rate = d->qvel[s->slide_dof] - st.slope * d->qvel[s->hinge_dof];
   mjtNum t = s->stiffness * st.stretch + s->damping * st.rate;
-  st.tension = (t < 0.0 && !s->linear) ? 0.0 : t;
+  st.unclipped = t;
+  if (law > 0.0) {
+    st.tension = t;  // the taut branch, continued
+  } else if (law < 0.0) {
+    st.tension = 0.0;  // the slack branch, continued
+  } else {
+    st.tension = (t < 0.0 && !s->linear) ? 0.0 : t;
+  }
   return st;
 }
 
@@ -78,6 +108,7 @@ static int fw_strap_sensor_kind(const mjModel* m, int id) {
   const char* name = mj_id2name(m, mjOBJ_SENSOR, id);
   if (!name) return -1;
   if (ends_with(name, "stretch_rate")) return Q_RATE;
+  if (ends_with(name, "unclipped_tension")) return Q_UNCLIPPED;
   if (ends_with(name, "tension")) return Q_TENSION;
   if (ends_with(name, "stretch")) return Q_STRETCH;
   if (ends_with(name, "paid_out")) return Q_PAID_OUT;
@@ -95,8 +126,8 @@ static int fw_strap_sensors(const mjModel* m, int instance, int* adr, char* err,
     const char* name = mj_id2name(m, mjOBJ_SENSOR, j);
     int kind = fw_strap_sensor_kind(m, j);
     if (kind < 0) {
-      snprintf(err, errsz, "%s: sensor '%s' must be named *tension, *stretch, *stretch_rate, "
-               "*paid_out, *lever_arm or *torque", STRAP_NAME, name ? name : "(unnamed)");
+      snprintf(err, errsz, "%s: sensor '%s' must be named *tension, *unclipped_tension, *stretch, "
+               "*stretch_rate, *paid_out, *lever_arm or *torque", STRAP_NAME, name ? name : "(unnamed)");
       return -1;
     }
     if (adr[kind] >= 0) {
@@ -115,7 +146,7 @@ static int fw_strap_sensors(const mjModel* m, int instance, int* adr, char* err,
 // freed twice. The state is restored with the rest of the mjData; a state whose cache is
 // unset (zeros written by a user) is parsed again on first use.
 #define STRAP_CACHE fw_stage_nstate(STRAP_NQ)
-#define STRAP_NCACHE (10 + Q_COUNT)
+#define STRAP_NCACHE (11 + Q_COUNT)
 
 static int fw_strap_parse(const mjModel* m, int instance, Strap* s, char* err, int errsz) {
   const char* p = STRAP_NAME;
@@ -137,6 +168,14 @@ static int fw_strap_parse(const mjModel* m, int instance, Strap* s, char* err, i
     return -1;
   }
   s->theta_end = s->length / s->radius;
+  mjtNum adr;
+  if (fw_read_number(m, instance, p, "userdata", 0, -1, -1, 1e9, 0, &adr, err, errsz)) return -1;
+  if (adr != floor(adr) || (adr >= 0 && adr + 2 > m->nuserdata)) {
+    snprintf(err, errsz, "%s: attribute 'userdata' must be -1 or an integer address with 2 "
+             "userdata slots from it (nuserdata = %d, got %g)", p, (int)m->nuserdata, adr);
+    return -1;
+  }
+  s->userdata = (int)adr;
   return fw_strap_sensors(m, instance, s->sensor_adr, err, errsz);
 }
 
@@ -149,7 +188,8 @@ static void fw_strap_store(const Strap* s, mjtNum* cache) {
       1.0, s->hinge_qpos, s->hinge_dof, s->slide_qpos, s->slide_dof,
       s->radius, s->length, s->stiffness, s->damping, s->linear};
   memcpy(cache, values, sizeof(mjtNum) * 10);
-  for (int q = 0; q < Q_COUNT; q++) cache[10 + q] = s->sensor_adr[q];
+  cache[10] = s->userdata;
+  for (int q = 0; q < Q_COUNT; q++) cache[11 + q] = s->sensor_adr[q];
 }
 
 static Strap fw_strap_get(const mjModel* m, mjData* d, int instance) {
@@ -170,7 +210,8 @@ static Strap fw_strap_get(const mjModel* m, mjData* d, int instance) {
   s.stiffness = cache[7];
   s.damping = cache[8];
   s.linear = (int)cache[9];
-  for (int q = 0; q < Q_COUNT; q++) s.sensor_adr[q] = (int)cache[10 + q];
+  s.userdata = (int)cache[10];
+  for (int q = 0; q < Q_COUNT; q++) s.sensor_adr[q] = (int)cache[11 + q];
   s.theta_end = s.length / s.radius;
   return s;
 }
@@ -206,12 +247,12 @@ static void fw_strap_compute(const mjModel* m, mjData* d, int instance, int capa
     mjtNum torque = st.slope * st.tension;
     d->qfrc_passive[s->slide_dof] -= st.tension;
     d->qfrc_passive[s->hinge_dof] += torque;
-    mjtNum q[STRAP_NQ] = {st.tension, torque};
+    mjtNum q[STRAP_NQ] = {st.tension, torque, st.unclipped};
     fw_stage_add(state, STRAP_NQ, weight, q);
   }
   if (capability_bit & mjPLUGIN_SENSOR) {
     const mjtNum value[Q_COUNT] = {st.tension, st.stretch, st.rate, st.paid_out,
-                                   st.slope * st.tension, st.slope};
+                                   st.slope * st.tension, st.slope, st.unclipped};
     for (int q = 0; q < Q_COUNT; q++) {
       if (s->sensor_adr[q] >= 0) d->sensordata[s->sensor_adr[q]] = value[q];
     }

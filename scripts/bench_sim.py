@@ -10,9 +10,12 @@
     version it replaces, whose strap and stage-time input were Python callbacks
     (`mjcb_passive`, `mjcb_control`): that version is checked out of git (`--baseline`,
     default the last commit before the plugins) into a temporary folder, and both run the
-    same timing script in a fresh process each, one after the other (goal: >= 2.5x).
+    same timing script in a fresh process each, one after the other (goal: >= 2.5x);
+(e) the cost of event location: `simulate` with events = locate against events = off, on
+    the seed workout, the stick-slip workout and the seed strap workout, side by side in
+    one process (goal: <= 1.2x).
 
-Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d]
+Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e]
 """
 
 from __future__ import annotations
@@ -133,7 +136,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--baseline", default=CALLBACK_BASELINE,
                         help=f"git revision of the callback version for (d) (default {CALLBACK_BASELINE})")
-    parser.add_argument("--only", default="a,b,c,d", help="sections to run (default a,b,c,d)")
+    parser.add_argument("--only", default="a,b,c,d,e", help="sections to run (default a,b,c,d,e)")
     args = parser.parse_args()
     sections = set(args.only.split(","))
     device, profile = Device(), seed_workout()
@@ -142,6 +145,28 @@ def main() -> None:
         bench_rigid(device, profile, steps, args.repeat)
     if "d" in sections:
         bench_strap(args.repeat, args.baseline)
+    if "e" in sections:
+        bench_events(args.repeat)
+
+
+def bench_events(repeat: int) -> None:
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    print(f"(e) event location: events = locate against off, best of {repeat}, in-process")
+    cases = [("seed workout", Device(), seed_workout(), Simulation()),
+             ("stick-slip workout", Device(friction=0.1), PulseTrain(SinePulse(0.3, 2.0), (0.0, 4.5, 9.0)),
+              Simulation(t_end=12.0)),
+             ("strap workout", Device(mode="strap"), PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)),
+              Simulation())]
+    for label, device, profile, sim in cases:
+        for mode in ("continuous", "held"):
+            runs = {}
+            for events in ("off", "locate"):
+                s_ = sim.replace(input=mode, events=events)
+                runs[events] = best_of(lambda s_=s_: simulate(device, profile, s_), repeat)
+            n = len(simulate(device, profile, sim.replace(input=mode)).meta["located_events"])
+            print(f"    {label:<19} {mode:<10}: off {runs['off'] * 1e3:7.1f} ms, locate "
+                  f"{runs['locate'] * 1e3:7.1f} ms ({n:2d} events), ratio "
+                  f"{runs['locate'] / runs['off']:.2f} (goal <= 1.2)")
 
 
 def bench_rigid(device, profile, steps: int, repeat: int) -> None:

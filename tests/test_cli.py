@@ -92,8 +92,13 @@ def test_validate_quick_passes_and_writes_json(tmp_path, capsys):
     path = tmp_path / "v.json"
     assert main(["validate", "--quick", "--json", str(path)]) == 0
     report = json.loads(path.read_text())
-    assert report["passed"] and len(report["rows"]) == 112
-    assert "112 rows passed, 0 failed" in capsys.readouterr().out
+    from flywheel_mj.params import INPUT_MODES, INTEGRATORS
+    from flywheel_mj.validate import SCENARIOS
+    # every scenario with events located, those with events again with the fixed step
+    n = (len(SCENARIOS) + sum(not s.smooth for s in SCENARIOS)) * len(INTEGRATORS) * len(INPUT_MODES)
+    assert report["passed"] and len(report["rows"]) == n
+    assert {r["events"] for r in report["rows"]} == {"locate", "off"}
+    assert f"{n} rows passed, 0 failed" in capsys.readouterr().out
 
 
 def test_render_writes_a_gif_next_to_the_run(tmp_path):

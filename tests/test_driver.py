@@ -23,7 +23,7 @@ def test_fast_path_equals_plain_loop_bit_for_bit(integrator, input_mode):
 
 def test_plain_loop_equals_a_hand_written_mj_step_loop():
     """The driver's loop adds nothing: same numbers as mj_step with ctrl = τ(t_k)."""
-    sim = Simulation(integrator="euler", input="held", t_end=2.0)
+    sim = Simulation(integrator="euler", input="held", t_end=2.0, events="off")  # the fixed step
     traj = simulate(sim=sim)
     m = compile_model(Device())
     m.opt.timestep, m.opt.integrator = sim.dt, mujoco.mjtIntegrator.mjINT_EULER

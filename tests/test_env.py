@@ -311,7 +311,8 @@ def test_yoyo_env_is_simulate_in_strap_mode_with_held_input(integrator):
 
     ours = env_states()
     assert len(ours) == n + 1  # the whole sequence, no early termination
-    traj = simulate(STRAP, profile, Simulation(dt=h, t_end=n * 0.01, input="held",
+    # the environment steps the model as it is: MuJoCo's fixed step (events = off)
+    traj = simulate(STRAP, profile, Simulation(dt=h, t_end=n * 0.01, input="held", events="off",
                                                integrator=integrator))
     idx = np.arange(n + 1) * sub
     theirs = np.column_stack([traj.theta[idx], traj.omega[idx], traj.x[idx], traj.v[idx],

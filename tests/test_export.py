@@ -42,7 +42,8 @@ REPLAY = textwrap.dedent("""
 
 def replay(tmp_path, assignments, mode):
     run, export = tmp_path / "run", tmp_path / "export"
-    sets = [a for kv in ["input=held", *assignments] for a in ("--set", kv)]
+    # located event steps belong to the driver, not to the model: the fixed step (events = off)
+    sets = [a for kv in ["input=held", "events=off", *assignments] for a in ("--set", kv)]
     assert main(["simulate", *sets, "--out", str(run)]) == 0
     assert main(["export", *sets, "--out", str(export)]) == 0
     script = tmp_path / "replay.py"

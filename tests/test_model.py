@@ -17,13 +17,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_structure_is_pinned():
     m = mujoco.MjModel.from_xml_path(str(scene_path()))
-    assert (m.nq, m.nv, m.nu, m.ntendon, m.nsensor, m.nkey) == (2, 2, 2, 1, 12, 1)
-    assert (m.nplugin, m.nuserdata) == (3, 8)  # the strap, two user inputs; 4 slots per input
+    assert (m.nq, m.nv, m.nu, m.ntendon, m.nsensor, m.nkey) == (2, 2, 2, 1, 13, 1)
+    # the strap, two user inputs; 4 userdata slots per input, 2 for the strap's branch locks
+    assert (m.nplugin, m.nuserdata) == (3, 10)
     assert [m.actuator(i).name for i in range(m.nu)] == ["user_torque", "user_force"]
     assert all(m.actuator_plugin[i] >= 0 for i in range(m.nu))
-    assert [m.sensor(i).name for i in range(6, 12)] == [
+    assert [m.sensor(i).name for i in range(6, 13)] == [
         "strap_tension", "strap_stretch", "strap_stretch_rate", "strap_paid_out", "strap_lever_arm",
-        "strap_torque"]
+        "strap_torque", "strap_unclipped_tension"]
     assert m.ncam >= 2
     assert [m.joint(i).name for i in range(m.njnt)] == ["hinge", "handle_slide"]
     assert m.jnt_type[m.joint("hinge").id] == mujoco.mjtJoint.mjJNT_HINGE

@@ -103,7 +103,7 @@ def test_rk4_stages_see_the_input_at_their_own_times():
     starts, stages = step_inputs(seed_workout(), sim)
     controls = control_matrix(model, lay.user_torque, starts, stages, sim)
     states, _ = run_fast(model, sim, initial_state(model), controls)
-    applied = states[1:, lay.state_plugin + lay.input_state[lay.user_torque] + 3]
+    applied = states[1:, lay.input_record(lay.user_torque)]
     simpson = (stages[:, 0] + 4 * stages[:, 1] + stages[:, 2]) / 6
     np.testing.assert_allclose(applied, simpson, rtol=0, atol=32 * EPS * np.max(np.abs(stages)))
     assert np.max(np.abs(applied - starts)) > 1e-4  # held input would have differed
@@ -125,7 +125,7 @@ def test_force_velocity_factor_held_or_at_each_stage():
         stages = np.array([[2.0, 2.0, 2.0]]) if mode == "continuous" else None
         controls = control_matrix(model, lay.user_torque, starts, stages, sim, omega_max=20.0)
         states, _ = run_plain(model, sim, initial_state(model, omega0=10.0), controls)
-        results[mode] = states[1, lay.state_plugin + lay.input_state[lay.user_torque] + 3]
+        results[mode] = states[1, lay.input_record(lay.user_torque)]
     assert results["held"] == pytest.approx(1.0, rel=4 * EPS)
     assert 0.99 < results["continuous"] < 1.0
 
@@ -196,7 +196,8 @@ BAD_CONFIGS = [
     ('key="hinge" value="hinge"', 'key="hinge" value="handle_slide"', "'hinge' must name a hinge joint"),
     ('key="model" value="tension"', 'key="model" value="rope"', "'model' must be 'tension' or 'linear'"),
     ('name="strap_paid_out"', 'name="strap_length"', "sensor 'strap_length' must be named"),
-    ('<config key="userdata" value="4"/>', '<config key="userdata" value="6"/>', "'userdata' must be -1 or an integer"),
+    ('<config key="userdata" value="4"/>', '<config key="userdata" value="7"/>', "'userdata' must be -1 or an integer"),
+    ('<config key="userdata" value="8"/>', '<config key="userdata" value="9"/>', "'userdata' must be -1 or an integer"),
 ]
 
 

@@ -102,7 +102,8 @@ def test_input_range_is_the_mjcf_actuators_and_both_paths_refuse_beyond_it():
 def test_mujoco_bank_equals_simulate():
     """Users stepped together in one bank model = each one in `simulate` (held input), the
     force-velocity drive included: round-off only."""
-    dev, sim = Device(), Simulation(integrator="rk4", input="held", t_end=4.0)
+    # the bank takes MuJoCo's fixed step (events are not located there: README)
+    dev, sim = Device(), Simulation(integrator="rk4", input="held", t_end=4.0, events="off")
     for group in (USERS[:3], FV_USERS):
         profiles = [build_profile(u) for u in group]
         _, _, rows = _fast(profiles, dev, sim, bank=True)

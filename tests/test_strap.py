@@ -85,7 +85,7 @@ def test_a_slack_strap_transmits_no_force():
     init = initial_state(m, v0=-0.3)
     states, sensors = run_plain(m, sim, init, np.zeros((sim.n_steps, m.nu + m.nuserdata)))
     assert np.all(states[:, lay.state_qvel + lay.handle_dof] == -0.3)
-    tension_step = states[1:, lay.state_plugin + lay.strap_state + 4]
+    tension_step = states[1:, lay.strap_record]
     assert np.all(tension_step == 0.0) and np.all(sensors[:, lay.sensors["strap_tension"]] == 0.0)
     assert np.all(sensors[1:, lay.sensors["strap_stretch"]] < 0.0)  # slack after the start (s = 0)
     assert np.max(np.abs(states[:, lay.state_qvel + lay.hinge_dof])) < 1e-12  # round-off

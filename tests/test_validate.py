@@ -11,8 +11,8 @@ def report():
     return run_validation()
 
 
-def rows(report, scenario, integrator=None, input_mode=None):
-    return [r for r in report.rows if r.scenario == scenario
+def rows(report, scenario, integrator=None, input_mode=None, events="locate"):
+    return [r for r in report.rows if r.scenario == scenario and r.events == events
             and integrator in (None, r.integrator) and input_mode in (None, r.input)]
 
 
@@ -37,9 +37,15 @@ def test_one_stage_integrators_are_first_order(report, integrator):
 
 
 def test_coulomb_friction_rows(report):
+    """Events located: every RK4 row with Coulomb friction within 1e-8 and fourth order;
+    the fixed step: within its one-step friction impulse per stop."""
     (seed,) = rows(report, "seed", "rk4", "continuous")
-    assert seed.n_stops == 0 and seed.max_rel_omega <= 1e-5
-    for row in rows(report, "stick-slip", "rk4"):
+    assert seed.n_stops == 0 and seed.max_rel_omega <= 1e-8
+    for scenario in ("seed", "force-velocity", "stick-slip", "Coulomb coast-down"):
+        for row in rows(report, scenario, "rk4"):
+            assert row.max_rel_omega <= 1e-8, (scenario, row.input)
+            assert row.order is None or row.order == pytest.approx(4.0, abs=0.3)
+    for row in rows(report, "stick-slip", "rk4", events="off"):
         assert row.n_stops == 2
         bound = validate.STICKY.friction * validate.DT / (validate.STICKY.inertia * row.omega_scale)
         assert row.max_rel_omega <= bound
@@ -56,7 +62,7 @@ def test_held_input_and_lossless_rows(report):
 
 
 def test_a_missed_tolerance_exits_1(monkeypatch, capsys):
-    bad = Row("made up", "rk4", "continuous", "closed form", 1.0, 1.0, 1.0, 0.0, 1.0, None,
+    bad = Row("made up", "rk4", "continuous", "locate", "closed form", 1.0, 1.0, 1.0, 0.0, 1.0, None,
               checks=[Check("max rel ω error", 1.0, 0.0, 1e-9, "test")])
     monkeypatch.setattr(validate, "run_validation", lambda **kw: Report([bad]))
     assert cli.main(["validate"]) == 1
@@ -66,9 +72,11 @@ def test_a_missed_tolerance_exits_1(monkeypatch, capsys):
 def test_strap_rows(report):
     (linear,) = rows(report, "strap, linear", "rk4", "continuous")
     assert linear.max_rel_omega <= 1e-8 and linear.order == pytest.approx(4.0, abs=0.3)
-    (slack,) = rows(report, "strap, slack phases", "rk4", "continuous")
-    assert slack.order == pytest.approx(2.0, abs=0.5)  # slope kinks at slack ↔ taut
-    for row in rows(report, "strap, yo-yo"):
+    for slack in rows(report, "strap, slack phases", "rk4"):  # switches located
+        assert slack.max_rel_omega <= 1e-8 and slack.order == pytest.approx(4.0, abs=0.3)
+    for row in rows(report, "strap, yo-yo", "rk4"):  # kinks located: RK4's error on the ringing
+        assert 0 < row.max_abs_omega <= 2 * row.bound and row.order == pytest.approx(4.0, abs=0.3)
+    for row in rows(report, "strap, yo-yo", events="off"):
         assert 0 < row.max_abs_omega <= row.bound  # the turnaround's kink, per step
     for row in rows(report, "strap, stiff vs rigid", "rk4"):
         assert row.max_abs_omega <= row.bound == pytest.approx(validate.stiff_bound(

@@ -1,0 +1,398 @@
+"""Event-accurate stepping: a step with a kink of the dynamics inside it is cut there.
+
+The right-hand side of the device is smooth except at four kinds of event:
+
+- ``stop``: the slipping wheel reaches ω = 0 (the Coulomb torque −τ_c·sign ω jumps);
+- ``breakaway``: the stuck wheel's torque reaches τ_c in magnitude (it starts to slip);
+- ``slack`` / ``taut``: the strap's k·s + c·ṡ crosses 0 (the tension's slope jumps);
+- ``turnaround``: θ crosses θ_end = L/r (ṡ jumps by 2r|ω|, the damper's tension with it).
+
+A fixed step that straddles one is first order at best. `EventStepper.step` takes a grid
+step from a saved state; where the step's end state shows an event inside it, it goes back
+to the start and locates the event on the branch the step started on, continued smoothly
+past the event (the slipping wheel as a constant torque −τ_c·sign ω₀ with the friction
+constraint off; the stuck wheel with the friction raised out of reach; the strap's taut or
+slack law and its side held by the plugin's branch locks). The event time is the root of
+the event function (ω; |τ| − τ_c; k·s + c·ṡ; θ − θ_end) over the sub-step length, found by
+the Illinois method from MuJoCo's own sub-steps to a few ulps of dt. The stepper steps
+exactly to it with a shortened ``opt.timestep`` (and the friction constraint's time
+constant scaled with it), applies the event (a stop sets ω = 0 exactly), and finishes the
+rest of the grid step the same way, so the output grid stays uniform.
+
+Within a grid step the input keeps its quadratic in time (re-expanded about each
+sub-step's start), and a held closed-loop torque is held from the grid step's start. The
+plugins' stage-weighted records of the step are the sub-steps' records weighted by their
+lengths, so the energy accounting is unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from .model import (HINGE, INPUT_SLOTS, STRAP_LOCK_SLOT, STRAP_TORQUE, STRAP_UNCLIPPED, USER_TORQUE,
+                    strap_config)
+
+#: |ω| at or below this counts as stuck (rad/s): the no-slip pass holds a stuck wheel to
+#: ~1e-19 rad/s, a located stop sets ω = 0 exactly, and no slipping wheel of the
+#: reference's workouts passes this close to 0 inside a step without stopping.
+STUCK_SPEED = 1e-13
+#: A slipping wheel that ends a step within STOP_BAND steps' speed change of ω = 0 is taken
+#: on the slipping branch (measured: the friction constraint softens within ~1 step's |Δω|).
+STOP_BAND = 4.0
+#: Events located within one grid step before the rest is taken as a plain step.
+MAX_EVENTS_PER_STEP = 8
+#: The root is bracketed to this fraction of the step (a few ulps of the sub-step time).
+ROOT_TOL = 1e-13
+#: The stuck branch: a friction torque no input of the actuators' range can overcome.
+HOLD_FRICTION = 1e12
+
+
+class EventStepper:
+    """Grid steps of one model and run, with its events located.
+
+    `controls` (N, nu + nuserdata) are the run's per-step control vectors
+    (`flywheel_mj.driver.control_matrix`); `actuator` the user actuator; `friction` the
+    device's τ_c (N m), `inertia` its I (kg m²) and `strap` whether the strap acts. With
+    continuous input, `profile` (the open-loop input u(t)) and the grid's `stages` ((N, 3):
+    u at each step's start, middle and end, the latter a left limit) give every sub-step
+    the quadratic through u at its own start, middle and end. `step(data, k)` takes data
+    from the state at t_k to t_{k+1}. `log` collects (time, kind) of every event located.
+    """
+
+    def __init__(self, model: mujoco.MjModel, controls: np.ndarray, actuator: int, *,
+                 dt: float, friction: float, inertia: float, strap: bool, layout,
+                 profile=None, stages: np.ndarray | None = None):
+        self.model, self.controls, self.h = model, controls, dt
+        self.lay, self.actuator, self.friction = layout, actuator, friction
+        self.dof = int(model.joint(HINGE).dofadr[0])
+        self.qpos = int(model.joint(HINGE).qposadr[0])
+        self.nu = model.nu
+        self.uslot = INPUT_SLOTS[layout.actuator_name(actuator)]  # in userdata
+        self.slot = model.nu + self.uslot                          # in a control row
+        self.strap = strap
+        if strap:
+            config = strap_config(model)
+            self.theta_end = float(config["length"]) / float(config["radius"])
+            self.tension_model = config["model"] == "tension"
+        self.g_adr = int(model.sensor(STRAP_UNCLIPPED).adr[0])
+        # the torque on the wheel other than friction: the user's (rigid mode) and the strap's
+        self.torque_adr = [int(model.sensor(STRAP_TORQUE).adr[0])]
+        if layout.actuator_name(actuator) == USER_TORQUE:
+            self.torque_adr.append(int(model.sensor(USER_TORQUE).adr[0]))
+        self.solref = float(model.dof_solref[self.dof, 0])
+        self.frictionloss = float(model.dof_frictionloss[self.dof])
+        self.profile, self.stages = profile, stages
+        self.log: list[tuple[float, str]] = []
+        # MuJoCo's friction constraint softens as ω nears 0 (it neither applies the full
+        # τ_c in the last steps of a slip nor stops the wheel dead: it leaves a speed that
+        # decays geometrically). So a step is a stop candidate when it ends within a few
+        # steps' speed change of ω = 0 (STOP_BAND times the larger of the step's |Δω| and
+        # h·τ_c/I); the slipping branch then decides: it crosses 0 (a stop, located) or
+        # not (the step is taken on it: the Coulomb law's constant torque).
+        self.stop_band = STOP_BAND * dt * friction / inertia
+        self.state = np.empty(layout.nstate)
+
+    # -- what a state says ------------------------------------------------------------
+    def straddled(self, a: dict, b: dict) -> dict:
+        """Kind → boolean array: which steps from samples `a` to `b` straddle an event of
+        that kind. Samples hold arrays (or floats) of ω (rad/s), θ (rad) and k·s + c·ṡ (N)."""
+        wa, wb = np.asarray(a["omega"]), np.asarray(b["omega"])
+        none = np.zeros(np.broadcast(wa, wb).shape, dtype=bool)
+        out = {}
+        if self.friction > 0.0:
+            moving_a, moving_b = np.abs(wa) > STUCK_SPEED, np.abs(wb) > STUCK_SPEED
+            band = np.maximum(self.stop_band, STOP_BAND * np.abs(wb - wa))
+            out["stop"] = moving_a & ((wa * wb < 0.0) | (np.abs(wb) <= band))
+            # stuck, below τ_c at the start; moving, or above τ_c, at the end (the friction
+            # constraint may hold the wheel a step longer than the Coulomb law does)
+            fa = np.abs(np.asarray(a["torque"])) - self.friction
+            fb = np.abs(np.asarray(b["torque"])) - self.friction
+            out["breakaway"] = ~moving_a & (fa < 0.0) & (moving_b | (fb > 0.0))
+        if self.strap:
+            ga, gb = np.asarray(a["g"]), np.asarray(b["g"])
+            crossing = (ga * gb < 0.0) if self.tension_model else none
+            # a slack or taut phase shorter than the step: both ends on one side, and the
+            # step's stage-weighted record shows a stage on the other (T̄ ≠ ḡ while taut at
+            # both ends: some stage was clipped; T̄ > 0 while slack at both ends)
+            tbar, gbar = np.asarray(b["tbar"]), np.asarray(b["gbar"])
+            blip_slack = (ga > 0.0) & (gb > 0.0) & (tbar != gbar) if self.tension_model else none
+            blip_taut = (ga < 0.0) & (gb < 0.0) & (tbar > 0.0) if self.tension_model else none
+            out["slack"] = (crossing & (ga > 0.0)) | blip_slack
+            out["taut"] = (crossing & (ga < 0.0)) | blip_taut
+            out["turnaround"] = ((np.asarray(a["theta"]) - self.theta_end)
+                                 * (np.asarray(b["theta"]) - self.theta_end) < 0.0)
+        return out
+
+    def detect(self, a: dict, b: dict) -> list[str]:
+        """The kinds of event that the one step from sample `a` to `b` straddles."""
+        return [kind for kind, hit in self.straddled(a, b).items() if bool(hit)]
+
+    def first_event(self, states: np.ndarray, sensors: np.ndarray) -> int | None:
+        """Index j of the first step (states[j] → states[j + 1]) that straddles an event."""
+        samples = self.samples(states, sensors)
+        a = {key: v[:-1] for key, v in samples.items()}
+        b = {key: v[1:] for key, v in samples.items()}
+        hits = np.zeros(len(states) - 1, dtype=bool)
+        for mask in self.straddled(a, b).values():
+            hits |= mask
+        return int(np.argmax(hits)) if hits.any() else None
+
+    def samples(self, states: np.ndarray, sensors: np.ndarray) -> dict:
+        """ω, θ, k·s + c·ṡ of full physics states (rows) and their sensor values."""
+        lay = self.lay
+        rec = lay.strap_record
+        return {"omega": states[:, lay.state_qvel + self.dof],
+                "theta": states[:, lay.state_qpos + self.qpos],
+                "g": sensors[:, self.g_adr] if self.strap else np.zeros(len(states)),
+                "torque": sensors[:, self.torque_adr].sum(axis=1),
+                "tbar": states[:, rec], "gbar": states[:, rec + 2]}
+
+    def sample(self, data: mujoco.MjData) -> dict:
+        """ω, θ, k·s + c·ṡ and the wheel's torque (user + strap, N m) of the current state
+        (the last two from its sensors, after an mj_forward)."""
+        rec = self.lay.strap_record - self.lay.state_plugin
+        return {"omega": float(data.qvel[self.dof]), "theta": float(data.qpos[self.qpos]),
+                "g": float(data.sensordata[self.g_adr]) if self.strap else 0.0,
+                "torque": float(data.sensordata[self.torque_adr].sum()),
+                "tbar": float(data.plugin_state[rec]), "gbar": float(data.plugin_state[rec + 2])}
+
+    # -- one grid step ------------------------------------------------------------------
+    def step(self, data: mujoco.MjData, k: int) -> None:
+        """From the state at t_k in `data` to t_{k+1}, every event inside located."""
+        m, h = self.model, self.h
+        t_start = data.time
+        start = np.empty(self.lay.nstate)
+        mujoco.mj_getState(m, data, start, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        data.qacc_warmstart[:] = 0.0
+        held_torque = self._held_torque(data, k)
+        offset, records = 0.0, []
+        for _ in range(MAX_EVENTS_PER_STEP + 1):
+            span = h - offset
+            a = self._forward_sample(data, k, offset, held_torque)
+            saved = np.empty(self.lay.nstate)
+            mujoco.mj_getState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            warm = data.qacc_warmstart.copy()
+            self._substep(data, k, offset, span, held_torque)
+            b = self._forward_sample(data, k, offset + span, held_torque)
+            kinds = self.detect(a, b) if len(records) < MAX_EVENTS_PER_STEP else []
+            best = None
+            if kinds:
+                end = np.empty(self.lay.nstate)
+                mujoco.mj_getState(m, data, end, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                end_warm = data.qacc_warmstart.copy()
+            for kind in kinds:
+                tau = self._locate(kind, data, saved, warm, k, offset, span, a, held_torque)
+                if tau is not None and (best is None or tau < best[0]):
+                    best = (tau, kind)
+            if best is None and "stop" in kinds and self._slips_through(
+                    data, saved, warm, k, offset, span, a, held_torque):
+                # Slipping all along, within a few steps of ω = 0: the Coulomb law's constant
+                # torque, where MuJoCo's friction constraint would already soften.
+                records.append((span, self._records(data)))
+                break
+            if best is None:
+                if kinds:  # false alarms: back to the plain sub-step's end
+                    mujoco.mj_setState(m, data, end, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                    data.qacc_warmstart[:] = end_warm
+                records.append((span, self._records(data)))
+                break
+            tau, kind = best
+            mujoco.mj_setState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            data.qacc_warmstart[:] = warm
+            if tau > 0.0:
+                with self._branch(data, kind, a):
+                    self._substep(data, k, offset, tau, held_torque)
+                records.append((tau, self._records(data)))
+            if kind == "stop":
+                data.qvel[self.dof] = 0.0
+            if kind == "turnaround":
+                # At θ = θ_end itself the law takes the old side; the rest of the step is on
+                # the new one (θ moves away from θ_end), so hold the new side for it.
+                self.post_side = -1.0 if a["theta"] > self.theta_end else 1.0
+            self.log.append((k * h + offset + tau, kind))
+            offset += tau
+        self.post_side = 0.0
+        data.time = t_start + h
+        self._write_records(data, records)
+
+    # -- locating one event ---------------------------------------------------------------
+    def _locate(self, kind, data, saved, warm, k, offset, span, a, held_torque):
+        """The sub-step length τ in (0, span] at which `kind` happens on the branch the
+        step started on, or None if that branch shows no sign change over the step."""
+        def f(tau):
+            mujoco.mj_setState(self.model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            data.qacc_warmstart[:] = warm
+            with self._branch(data, kind, a):
+                if tau > 0.0:
+                    self._substep(data, k, offset, tau, held_torque)
+                return self._event_value(kind, data, k, offset + tau, held_torque)
+
+        def changes(u, v):
+            return u != 0.0 and v != 0.0 and math.copysign(1.0, u) != math.copysign(1.0, v)
+
+        lo, hi = 0.0, span
+        f_lo, f_hi = f(lo), f(hi)
+        if not changes(f_lo, f_hi) and kind in ("slack", "taut"):
+            # a phase shorter than the step: look for it at RK4's middle stages, which saw it
+            hi = 0.5 * span
+            f_hi = f(hi)
+        if not changes(f_lo, f_hi):
+            return None
+        side = 0
+        for _ in range(200):  # Illinois (regula falsi that halves the stale end's weight)
+            tau = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+            if not lo < tau < hi:
+                tau = 0.5 * (lo + hi)
+            f_tau = f(tau)
+            if f_tau == 0.0:
+                return tau
+            if math.copysign(1.0, f_tau) == math.copysign(1.0, f_hi):
+                hi, f_hi = tau, f_tau
+                if side == 1:
+                    f_lo *= 0.5
+                side = 1
+            else:
+                lo, f_lo = tau, f_tau
+                if side == -1:
+                    f_hi *= 0.5
+                side = -1
+            if hi - lo <= ROOT_TOL * self.h:
+                break
+        return hi  # the first τ past the event: the branch is continued by at most ROOT_TOL·h
+
+    def _slips_through(self, data, saved, warm, k, offset, span, a, held_torque) -> bool:
+        """Steps `data` over the span on the slipping branch from `saved`; True if ω keeps
+        its sign (the wheel slips all the way), else restores nothing and returns False."""
+        mujoco.mj_setState(self.model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        data.qacc_warmstart[:] = warm
+        with self._branch(data, "stop", a):
+            self._substep(data, k, offset, span, held_torque)
+        return float(data.qvel[self.dof]) * a["omega"] > 0.0
+
+    def _event_value(self, kind, data, k, offset, held_torque) -> float:
+        if kind == "stop":
+            return float(data.qvel[self.dof])
+        if kind == "turnaround":
+            return float(data.qpos[self.qpos]) - self.theta_end
+        self._set_input(data, k, offset, held_torque)
+        mujoco.mj_forward(self.model, data)
+        if kind == "breakaway":
+            return abs(float(data.qfrc_smooth[self.dof])) - self.friction
+        return float(data.sensordata[self.g_adr])  # slack, taut
+
+    class _Branch:
+        def __init__(self, stepper, data, kind, a):
+            self.s, self.data, self.kind, self.a = stepper, data, kind, a
+
+        def __enter__(self):
+            s, d, m = self.s, self.data, self.s.model
+            if self.kind == "stop":
+                m.dof_frictionloss[s.dof] = 0.0
+                d.qfrc_applied[s.dof] = -s.friction * math.copysign(1.0, self.a["omega"])
+            elif self.kind == "breakaway":
+                m.dof_frictionloss[s.dof] = HOLD_FRICTION
+            elif self.kind in ("slack", "taut"):
+                s.lock_law = 1.0 if self.kind == "slack" else -1.0  # the branch it leaves
+            elif self.kind == "turnaround":
+                s.lock_side = 1.0 if self.a["theta"] > s.theta_end else -1.0
+
+        def __exit__(self, *exc):
+            s, d, m = self.s, self.data, self.s.model
+            m.dof_frictionloss[s.dof] = s.frictionloss
+            d.qfrc_applied[s.dof] = 0.0
+            s.lock_law = s.lock_side = 0.0
+            return False
+
+    lock_law = 0.0   # the strap's tension law held during a location (plugin branch lock)
+    lock_side = 0.0  # the strap's side held during a location
+    post_side = 0.0  # the side held for the rest of a grid step after a turnaround
+
+    def _branch(self, data, kind, a):
+        return self._Branch(self, data, kind, a)
+
+    # -- sub-steps --------------------------------------------------------------------------
+    def _held_torque(self, data, k):
+        """A closed-loop torque held over the grid step (held input): its value from the
+        step's start, as the plugin's factor gives it; None otherwise."""
+        row = self.controls[k]
+        v_max, hold = row[self.slot + 2], row[self.slot + 3]
+        if not (v_max > 0.0 and hold != 0.0):
+            return None
+        u = row[self.actuator]
+        factor = 1.0 - float(data.qvel[self.dof]) / v_max
+        factor = factor if factor > 0.0 else 0.0
+        return u * factor if u > 0.0 else u
+
+    def _set_input(self, data, k, offset, held_torque, length=None):
+        """ctrl and userdata of grid step k for a sub-step from `offset` (s into the step)
+        of `length` s (None: an evaluation at `offset` alone); the branch locks."""
+        row = self.controls[k]
+        data.ctrl[:] = row[:self.nu]
+        data.userdata[:] = row[self.nu:]
+        if held_torque is not None:
+            data.ctrl[self.actuator] = held_torque
+            data.userdata[self.uslot + 2] = 0.0
+        elif self.profile is not None and not (offset == 0.0 and length in (None, self.h)):
+            u = self._stage_values(k, offset, length)
+            data.ctrl[self.actuator] = u[0]
+            if length is None:
+                data.userdata[self.uslot] = data.userdata[self.uslot + 1] = 0.0
+            else:
+                data.userdata[self.uslot] = (4.0 * u[1] - 3.0 * u[0] - u[2]) / length
+                data.userdata[self.uslot + 1] = 2.0 * (u[0] - 2.0 * u[1] + u[2]) / (length * length)
+        data.userdata[STRAP_LOCK_SLOT] = self.lock_law
+        data.userdata[STRAP_LOCK_SLOT + 1] = self.lock_side or self.post_side
+
+    def _stage_values(self, k, offset, length):
+        """u at the sub-step's start, middle and end (the grid step's own values where they
+        coincide: its start, and its end as a left limit)."""
+        t0 = k * self.h + offset
+        if length is None:
+            return [float(np.asarray(self.profile(np.array([t0])))[0]) if offset else self.stages[k, 0]]
+        u = np.asarray(self.profile(np.array([t0, t0 + 0.5 * length, t0 + length])), dtype=float)
+        if offset == 0.0:
+            u[0] = self.stages[k, 0]
+        if abs(offset + length - self.h) <= 1e-12 * self.h:
+            u[2] = self.stages[k, 2]
+        return u
+
+    def _substep(self, data, k, offset, length, held_torque):
+        m = self.model
+        self._set_input(data, k, offset, held_torque, length)
+        m.opt.timestep = length
+        m.dof_solref[self.dof, 0] = self.solref * (length / self.h)
+        try:
+            mujoco.mj_step(m, data)
+        finally:
+            m.opt.timestep = self.h
+            m.dof_solref[self.dof, 0] = self.solref
+
+    def _forward_sample(self, data, k, offset, held_torque) -> dict:
+        self._set_input(data, k, offset, held_torque)
+        mujoco.mj_forward(self.model, data)
+        return self.sample(data)
+
+    # -- the plugins' records ------------------------------------------------------------
+    def _record_slots(self):
+        return self.lay.input_record(self.actuator), self.lay.strap_record
+
+    def _records(self, data) -> np.ndarray:
+        mujoco.mj_getState(self.model, data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        inp, strap = self._record_slots()
+        return np.array([self.state[inp], self.state[strap], self.state[strap + 1],
+                         self.state[strap + 2]])
+
+    def _write_records(self, data, records) -> None:
+        """The grid step's stage-weighted input, tension and strap torque: the sub-steps'
+        records weighted by their share of the step."""
+        if len(records) == 1:
+            return
+        total = sum(length * r for length, r in records) / self.h
+        state = np.empty(self.lay.nstate)
+        mujoco.mj_getState(self.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        inp, strap = self._record_slots()
+        state[inp], state[strap], state[strap + 1], state[strap + 2] = total
+        mujoco.mj_setState(self.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)

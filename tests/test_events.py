@@ -1,0 +1,150 @@
+"""Event-accurate stepping (`flywheel_mj.events`): stops, breakaways, slack ↔ taut and
+turnarounds located inside steps; the fast path equals the plain loop; energy closes."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flywheel_mj import strap
+from flywheel_mj.cli import main
+from flywheel_mj.driver import simulate
+from flywheel_mj.params import Device, ParameterError, Simulation
+from flywheel_mj.profiles import ConstantPulse, PulseTrain, SinePulse, zero_profile
+from flywheel_mj.reference import solve, solve_strap
+
+STICKY = Device(damping=0.03, friction=0.1)
+STICK_SLIP = PulseTrain(SinePulse(0.3, 2.0), (0.0, 4.5, 9.0))
+STRAP = Device(mode="strap")
+CONSTANT_PULL = PulseTrain(ConstantPulse(20.0, 8.0), (0.0,))
+
+
+def rel_error(traj, ref):
+    return float(np.max(np.abs(traj.omega - ref.omega)) / np.max(np.abs(ref.omega)))
+
+
+@pytest.mark.parametrize("omega0", [5.0, 5.00037, 3.3333, 0.7123])
+def test_coulomb_coast_down_stops_at_the_closed_form_time(omega0):
+    """b = 0: ω falls at τ_c/I and stops at t = I·ω0/τ_c, wherever that falls in a step.
+    The stop is the root of ω over the sub-step, bracketed to 1e-13·h and logged in grid
+    time (k·h + offset, no accumulated clock), so its error is a few ulps of t; the issue's
+    1e-9 s is the bound. After it the wheel is exactly still."""
+    device = Device(damping=0.0, friction=0.2)
+    traj = simulate(device, zero_profile(), Simulation(t_end=6.0), omega0=omega0)
+    ((t_stop, kind),) = traj.meta["located_events"]
+    assert kind == "stop"
+    assert abs(t_stop - device.inertia * omega0 / device.friction) <= 1e-9
+    after = traj.t > t_stop
+    assert np.all(traj.omega[after] == 0.0)
+    # and before it, the straight line ω0 − τ_c t/I: RK4 is exact on it, so what is left is
+    # the round-off of summing the steps, at most one ulp of ω0 per step
+    before = ~after
+    line = omega0 - device.friction * traj.t[before] / device.inertia
+    atol = np.count_nonzero(before) * np.finfo(float).eps * omega0
+    np.testing.assert_allclose(traj.omega[before], line, rtol=0, atol=atol)
+
+
+@pytest.mark.parametrize("input_mode", ["continuous", "held"])
+def test_stick_slip_workout_agrees_with_the_event_ode(input_mode):
+    """Stops from slipping and breakaways from rest, within and between reps: RK4 at 1 ms
+    within 1e-8 of the event ODE (measured 6e-15 continuous, 6e-14 held); the fixed step
+    misses by a step's friction impulse per stop (measured 1.8e-4, 3.9e-5)."""
+    sim = Simulation(t_end=12.0, input=input_mode)
+    traj = simulate(STICKY, STICK_SLIP, sim)
+    ref = solve(STICKY, STICK_SLIP, traj.t, input=input_mode, dt=sim.dt)
+    kinds = [k for _, k in traj.meta["located_events"]]
+    # held input changes only at the grid points, so the breakaways fall on them, not inside
+    assert kinds.count("stop") == 2 and kinds.count("breakaway") == (3 if input_mode == "continuous" else 0)
+    assert rel_error(traj, ref) <= 1e-8
+    off = simulate(STICKY, STICK_SLIP, sim.replace(events="off"))
+    assert rel_error(off, ref) > 1e3 * rel_error(traj, ref)
+
+
+def test_a_strap_bouncing_through_turnarounds_is_fourth_order():
+    """A constant 20 N pull for 8 s: the strap goes through 8 turnarounds and its slack ↔ taut
+    switches. Located, what is left is RK4's own error on the strap's ringing after each
+    kink (ω_n·h = 0.32 at 1 ms: the 1e-8 of the smooth rows is not reached at 1 ms,
+    measured 5.0e-6), so the check is the order (4 ± 0.3 as dt halves) and the size, within
+    twice `validate.ringing_bound`; the fixed step is 1e-2-ish and erratic in dt."""
+    from flywheel_mj.validate import ringing_bound
+    errors = []
+    for dt in (1e-3, 5e-4):
+        sim = Simulation(dt=dt, input="held")
+        traj = simulate(STRAP, CONSTANT_PULL, sim)
+        ref = solve_strap(STRAP, CONSTANT_PULL, traj.t, input="held", dt=dt)
+        assert sum(k == "turnaround" for _, k in traj.meta["located_events"]) == 8
+        errors.append(np.max(np.abs(traj.omega - ref.omega)))
+        assert errors[-1] <= 2 * ringing_bound(STRAP, ref, dt)
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(4.0, abs=0.3)
+    off = simulate(STRAP, CONSTANT_PULL, Simulation(dt=5e-4, input="held", events="off"))
+    assert np.max(np.abs(off.omega - ref.omega)) > 1e3 * errors[1]
+
+
+@pytest.mark.parametrize("device,profile,sim", [
+    (STICKY, STICK_SLIP, Simulation(t_end=12.0)),
+    (STICKY, STICK_SLIP, Simulation(t_end=12.0, input="held", integrator="euler")),
+    (STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), Simulation()),
+    (STRAP, CONSTANT_PULL, Simulation(input="held", t_end=4.0)),
+], ids=["rigid-rk4", "rigid-euler-held", "strap-yoyo-rk4", "strap-constant-held"])
+def test_fast_path_equals_plain_loop_with_events(device, profile, sim):
+    """The rollout path runs in chunks and hands each event step to the same stepper as the
+    plain loop, with the same warm start: the results are equal bit for bit."""
+    fast = simulate(device, profile, sim, fast=True)
+    plain = simulate(device, profile, sim, fast=False)
+    assert fast.meta["located_events"] == plain.meta["located_events"]
+    assert len(fast.meta["located_events"]) >= 2
+    for name, column in fast.columns().items():
+        np.testing.assert_array_equal(column, plain.columns()[name], err_msg=name)
+
+
+def test_energy_accounting_closes_across_events():
+    """The sub-steps' stage-weighted records, weighted by their lengths, are what the
+    integrator applied over the grid step: W = ΔK + ΔU + D still closes (to 1e-9 of
+    ∫|F·v| dt, far above the ~1e-13 J round-off of 8000 sums), and the axle's dissipation,
+    b·ω² + τ_c·|ω| ≥ 0, never decreases (to the round-off of a step's energy flow). The
+    strap's own dissipation is where RK4's error sits, so it is not checked step by step."""
+    traj = simulate(STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), Simulation())
+    scale = max(float(np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt), 1.0)
+    assert traj.balance_residual() <= 1e-9 * scale
+    flow = traj.dt * (np.abs(traj.tau_step * traj.omega_mid) + traj.device.friction * np.abs(traj.omega_mid))
+    assert np.all(np.diff(traj.dissipated_axle) >= -64 * np.finfo(float).eps * np.maximum(flow, 1e-300))
+    assert len(traj.meta["located_events"]) > 10
+
+
+def test_events_off_is_the_fixed_step():
+    """events = off: no event is located, and the run is MuJoCo's fixed step as it is."""
+    sim = Simulation(t_end=12.0, events="off")
+    traj = simulate(STICKY, STICK_SLIP, sim)
+    assert "located_events" not in traj.meta and traj.meta["events"] == "off"
+    located = simulate(STICKY, STICK_SLIP, sim.replace(events="locate"))
+    first = located.meta["located_events"][0][0]
+    before = traj.t <= math.floor(first / sim.dt) * sim.dt
+    np.testing.assert_array_equal(traj.omega[before], located.omega[before])  # no event yet
+    with pytest.raises(ParameterError, match="events must be one of locate, off"):
+        Simulation(events="sometimes")
+
+
+def test_the_switch_is_a_set_key_and_recorded_in_the_summary(tmp_path, capsys):
+    assert main(["simulate", "--set", "events=off", "--set", "t_end=1", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["parameters"]["simulation"]["events"] == "off"
+    assert main(["simulate", "--set", "events=maybe", "--out", str(tmp_path / "x")]) == 2
+    assert "events must be one of locate, off" in capsys.readouterr().err
+
+
+def test_one_stage_integrators_stay_first_order_across_located_events():
+    """Euler on the stick-slip workout with its stops and breakaways located: first order
+    (1 ± 0.1) as dt halves, like the smooth rows."""
+    errors = []
+    for dt in (2e-3, 1e-3):
+        sim = Simulation(dt=dt, t_end=12.0, integrator="euler")
+        traj = simulate(STICKY, STICK_SLIP, sim)
+        errors.append(np.max(np.abs(traj.omega - solve(STICKY, STICK_SLIP, traj.t).omega)))
+    assert math.log2(errors[0] / errors[1]) == pytest.approx(1.0, abs=0.1)
+
+
+def test_the_strap_ringing_is_what_limits_rk4_after_a_kink():
+    """The strap's natural frequency sets RK4's error after the kinks: at 1 ms ω_n·h ≈ 0.32
+    for the default strap (the estimate `ringing_bound` uses)."""
+    assert strap.natural_frequency(STRAP) * 1e-3 == pytest.approx(0.319, abs=1e-3)
