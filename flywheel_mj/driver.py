@@ -255,7 +255,7 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
 
 #: Steps per `mujoco.rollout` call when events are located: after an event the next chunk
 #: starts small and doubles, so a step straddling an event wastes at most one chunk.
-CHUNK_STEPS = (32, 512)
+CHUNK_STEPS = (16, 128)
 
 
 def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls: np.ndarray,

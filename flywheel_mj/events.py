@@ -88,10 +88,10 @@ class EventStepper:
         self.log: list[tuple[float, str]] = []
         # MuJoCo's friction constraint softens as ω nears 0 (it neither applies the full
         # τ_c in the last steps of a slip nor stops the wheel dead: it leaves a speed that
-        # decays geometrically). So a step is a stop candidate when it ends within a few
-        # steps' speed change of ω = 0 (STOP_BAND times the larger of the step's |Δω| and
-        # h·τ_c/I); the slipping branch then decides: it crosses 0 (a stop, located) or
-        # not (the step is taken on it: the Coulomb law's constant torque).
+        # decays geometrically). So a step is a stop candidate when the wheel slows and ends
+        # within a few steps' speed change of ω = 0 (STOP_BAND times the larger of the
+        # step's |Δω| and h·τ_c/I); the slipping branch then decides: it crosses 0 (a stop,
+        # located) or not (the step is taken on it: the Coulomb law's constant torque).
         self.stop_band = STOP_BAND * dt * friction / inertia
         self.state = np.empty(layout.nstate)
 
@@ -105,7 +105,8 @@ class EventStepper:
         if self.friction > 0.0:
             moving_a, moving_b = np.abs(wa) > STUCK_SPEED, np.abs(wb) > STUCK_SPEED
             band = np.maximum(self.stop_band, STOP_BAND * np.abs(wb - wa))
-            out["stop"] = moving_a & ((wa * wb < 0.0) | (np.abs(wb) <= band))
+            slowing = np.abs(wb) < np.abs(wa)
+            out["stop"] = moving_a & ((wa * wb < 0.0) | ((np.abs(wb) <= band) & slowing))
             # stuck, below τ_c at the start; moving, or above τ_c, at the end (the friction
             # constraint may hold the wheel a step longer than the Coulomb law does)
             fa = np.abs(np.asarray(a["torque"])) - self.friction
@@ -277,7 +278,8 @@ class EventStepper:
             return float(data.qvel[self.dof])
         if kind == "turnaround":
             return float(data.qpos[self.qpos]) - self.theta_end
-        self._set_input(data, k, offset, held_torque)
+        # only the breakaway's event function reads the input (the wheel's torque)
+        self._set_input(data, k, offset, held_torque, exact=kind == "breakaway")
         mujoco.mj_forward(self.model, data)
         if kind == "breakaway":
             return abs(float(data.qfrc_smooth[self.dof])) - self.friction
@@ -326,15 +328,20 @@ class EventStepper:
         factor = factor if factor > 0.0 else 0.0
         return u * factor if u > 0.0 else u
 
-    def _set_input(self, data, k, offset, held_torque, length=None):
+    def _set_input(self, data, k, offset, held_torque, length=None, exact=True):
         """ctrl and userdata of grid step k for a sub-step from `offset` (s into the step)
-        of `length` s (None: an evaluation at `offset` alone); the branch locks."""
+        of `length` s (None: an evaluation at `offset` alone, from the profile itself if
+        `exact`, else from the grid step's quadratic); the branch locks."""
         row = self.controls[k]
         data.ctrl[:] = row[:self.nu]
         data.userdata[:] = row[self.nu:]
         if held_torque is not None:
             data.ctrl[self.actuator] = held_torque
             data.userdata[self.uslot + 2] = 0.0
+        elif self.profile is not None and length is None and not exact:
+            a, b = row[self.slot], row[self.slot + 1]
+            data.ctrl[self.actuator] = row[self.actuator] + offset * (a + offset * b)
+            data.userdata[self.uslot] = data.userdata[self.uslot + 1] = 0.0
         elif self.profile is not None and not (offset == 0.0 and length in (None, self.h)):
             u = self._stage_values(k, offset, length)
             data.ctrl[self.actuator] = u[0]
@@ -371,7 +378,7 @@ class EventStepper:
             m.dof_solref[self.dof, 0] = self.solref
 
     def _forward_sample(self, data, k, offset, held_torque) -> dict:
-        self._set_input(data, k, offset, held_torque)
+        self._set_input(data, k, offset, held_torque, exact=False)  # for detection only
         mujoco.mj_forward(self.model, data)
         return self.sample(data)
 
