@@ -2,8 +2,8 @@
 
 (a) the seed workout in-process for each integrator and input mode, against the
     tutorial's NumPy explicit-Euler loop (a ratio to report, not a target);
-(b) the fast path's steps/s against bare `mujoco.rollout` of the same model and
-    controls (target ≥ 0.8);
+(b) the fast path's steps/s (events = off: one rollout call) against bare
+    `mujoco.rollout` of the same model and controls (target ≥ 0.8);
 (c) the whole seed-workout `simulate` command in-process, parameters to written CSV
     (target < 0.1 s held input, < 0.3 s continuous-input RK4), the compiled model reused;
 (d) strap-mode `simulate` (the strap and the inputs as engine plugins) against the
@@ -85,11 +85,14 @@ STRAP_TIMING = textwrap.dedent("""
     repeat = int(sys.argv[1])
     device, pulls = Device(mode="strap"), PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
     out = {"package": flywheel_mj.__file__}
+    located = "events" in Simulation.__dataclass_fields__
     for integrator, mode in (("rk4", "continuous"), ("rk4", "held"), ("euler", "held")):
-        sim = Simulation(integrator=integrator, input=mode)
-        simulate(device, pulls, sim)
-        best = min(_timed(lambda: simulate(device, pulls, sim)) for _ in range(repeat))
-        out[f"{integrator} {mode}"] = best
+        for events in (("off", "locate") if located else ("off",)):
+            extra = {"events": events} if located else {}
+            sim = Simulation(integrator=integrator, input=mode, **extra)
+            simulate(device, pulls, sim)
+            best = min(_timed(lambda: simulate(device, pulls, sim)) for _ in range(repeat))
+            out[f"{integrator} {mode} {events}"] = best
     print(json.dumps(out))
 """).replace("import json, sys, time", "import json, sys, time\n"
              "def _timed(fn):\n    t0 = time.perf_counter(); fn(); return time.perf_counter() - t0")
@@ -126,9 +129,11 @@ def bench_strap(repeat: int, baseline: str) -> None:
             return
         old = strap_timings(repeat, tmp)
         new = strap_timings(repeat, None)
+    print("    the same fixed-step physics (events = off), then the plugins with events located:")
     for case in ("rk4 continuous", "rk4 held", "euler held"):
-        print(f"    {case:<15}: callbacks ({baseline}) {old[case] * 1e3:7.1f} ms, plugins "
-              f"{new[case] * 1e3:7.1f} ms, ratio {old[case] / new[case]:.2f} x")
+        a, b, c = old[f"{case} off"], new[f"{case} off"], new[f"{case} locate"]
+        print(f"    {case:<15}: callbacks ({baseline}) {a * 1e3:7.1f} ms, plugins {b * 1e3:7.1f} ms, "
+              f"ratio {a / b:.2f} x; plugins + events located {c * 1e3:7.1f} ms")
 
 
 def main() -> None:
@@ -184,7 +189,7 @@ def bench_rigid(device, profile, steps: int, repeat: int) -> None:
 
     print("(b) fast path against bare mujoco.rollout (same model, same controls)")
     for integrator in ("euler", "rk4"):
-        sim = Simulation(integrator=integrator, input="held")
+        sim = Simulation(integrator=integrator, input="held", events="off")  # one rollout call
         t_fast = best_of(lambda: simulate(device, profile, sim), args.repeat)
         t_bare = bare_rollout_seconds(integrator, args.repeat)
         print(f"    {integrator:<6}: package {steps / t_fast / 1e6:.3f} M steps/s, bare rollout "
