@@ -12,10 +12,11 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     "Agreement": "agreement", "agreement": "agreement",
-    "SimulationDiverged": "driver", "simulate": "driver",
+    "FlywheelError": "errors", "ParameterError": "errors", "SimulationDiverged": "errors",
+    "RenderUnavailable": "errors", "simulate": "driver",
     "rep_metrics": "metrics", "session_metrics": "metrics",
     "build_spec": "model", "compile_model": "model", "scene_path": "model",
-    "Device": "params", "ParameterError": "params", "Simulation": "params",
+    "Device": "params", "Simulation": "params",
     "ConstantPulse": "profiles", "PulseTrain": "profiles", "SinePulse": "profiles",
     "TrapezoidPulse": "profiles", "make_profile": "profiles", "seed_workout": "profiles",
     "zero_profile": "profiles", "Trajectory": "trajectory", "StrapTrajectory": "trajectory",

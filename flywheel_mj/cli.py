@@ -188,9 +188,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"flywheel-mj: error: {err} (valid: egl, osmesa, glfw; or leave it unset)",
                   file=sys.stderr)
             return EXIT_BAD_INPUT
-        from .driver import SimulationDiverged
-        from .render import RenderUnavailable
-        if isinstance(err, (SimulationDiverged, RenderUnavailable)):
+        from .errors import FlywheelError
+        if isinstance(err, FlywheelError):  # a diverged run, no GL backend, no plugin, ...
             print(f"flywheel-mj: error: {err}", file=sys.stderr)
             return EXIT_BAD_INPUT
         raise

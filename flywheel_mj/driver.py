@@ -32,6 +32,7 @@ from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP, STRAP_LEVER_ARM, ST
                     STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_TENSION, STRAP_TORQUE, USER_FORCE,
                     USER_TORQUE, compile_model)
 from .params import Device, ParameterError, Simulation, check_input_range
+from .errors import SimulationDiverged
 from .profiles import PulseTrain, seed_workout
 from .trajectory import StrapTrajectory, Trajectory
 
@@ -56,8 +57,6 @@ LAST_INPUT = 2 + 1  # flywheel.input: the applied force
 LAST_STRAP = 2 + 3  # flywheel.strap: the tension, the torque on the wheel, k·s + c·ṡ
 
 
-class SimulationDiverged(RuntimeError):
-    """MuJoCo's state became non-finite or it raised a numerical warning."""
 
 
 @dataclass(frozen=True)

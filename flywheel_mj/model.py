@@ -49,8 +49,16 @@ STRAP_LOCK_SLOT = 8
 
 
 def model_dir() -> Path:
-    """Folder holding the shipped MJCF files (inside the installed package)."""
-    return Path(str(importlib.resources.files("flywheel_mj.models")))
+    """Folder holding the shipped MJCF files: inside the installed package
+    (``flywheel_mj.models``), or the repository's top-level ``models/`` when the package is
+    imported from a checkout (where ``flywheel_mj.models`` is not a package)."""
+    try:
+        return Path(str(importlib.resources.files("flywheel_mj.models")))
+    except ModuleNotFoundError:
+        checkout = Path(__file__).resolve().parent.parent / "models"
+        if (checkout / "scene.xml").is_file():
+            return checkout
+        raise
 
 
 def scene_path() -> Path:

@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 
-class ParameterError(ValueError):
-    """A parameter is outside its accepted range (one-line message)."""
+from .errors import ParameterError  # noqa: F401  (re-exported: its home for callers)
 
 
 #: The user torque actuator's control range in models/flywheel.xml, N m (for the paths that
@@ -150,6 +149,8 @@ class Simulation:
 
     def __post_init__(self):
         _validate_numeric(self)
+        if isinstance(self.integrator, str):  # MuJoCo's spellings too: RK4, Euler, implicitfast
+            object.__setattr__(self, "integrator", self.integrator.lower())
         if self.integrator not in INTEGRATORS:
             raise ParameterError(
                 f"integrator must be one of {', '.join(INTEGRATORS)} (got {self.integrator!r})")

@@ -16,6 +16,7 @@ from __future__ import annotations
 import ctypes
 import importlib.machinery
 from pathlib import Path
+from .errors import PluginUnavailable
 
 #: Names under which the plugins register (the ``plugin=`` of the MJCF).
 STRAP_PLUGIN = "flywheel.strap"
@@ -28,17 +29,26 @@ INPUT_ATTRIBUTES = ("userdata",)
 _handle: ctypes.CDLL | None = None
 
 
-class PluginUnavailable(RuntimeError):
-    """The compiled plugin library is missing or was built for another MuJoCo."""
 
 
 def library_path() -> Path:
-    """Path of the compiled plugin library inside the installed package."""
+    """Path of the compiled plugin library inside the package, or, when the package is
+    imported from a checkout that has none, inside the installed distribution."""
     here = Path(__file__).resolve().parent
     for suffix in importlib.machinery.EXTENSION_SUFFIXES:
         path = here / f"_plugin{suffix}"
         if path.is_file():
             return path
+    try:
+        import importlib.metadata as metadata
+        files = metadata.distribution("flywheel-mj").files or ()
+    except Exception:  # noqa: BLE001 - no installed distribution: the error below says so
+        files = ()
+    for entry in files:
+        if entry.name.startswith("_plugin") and entry.parent.name == "flywheel_mj":
+            path = Path(str(entry.locate()))
+            if path.is_file():
+                return path
     raise PluginUnavailable(
         f"the flywheel-mj engine plugin is not built (no _plugin*.so in {here}): "
         "reinstall with `pip install -e .` (needs a C compiler)")

@@ -13,9 +13,12 @@
     same timing script in a fresh process each, one after the other (goal: >= 2.5x);
 (e) the cost of event location: `simulate` with events = locate against events = off, on
     the seed workout, the stick-slip workout and the seed strap workout, side by side in
-    one process (goal: <= 1.2x).
+    one process (goal: <= 1.2x);
+(f) the reference ODE alone: the seed workout by each method of `reference.solve`, and the
+    seed strap workout by `reference.solve_strap` (these were once timed assertions in
+    the tests; speed is reported here instead).
 
-Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e]
+Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e,f]
 """
 
 from __future__ import annotations
@@ -141,7 +144,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--baseline", default=CALLBACK_BASELINE,
                         help=f"git revision of the callback version for (d) (default {CALLBACK_BASELINE})")
-    parser.add_argument("--only", default="a,b,c,d,e", help="sections to run (default a,b,c,d,e)")
+    parser.add_argument("--only", default="a,b,c,d,e,f", help="sections to run (default a,b,c,d,e,f)")
     args = parser.parse_args()
     sections = set(args.only.split(","))
     device, profile = Device(), seed_workout()
@@ -152,6 +155,22 @@ def main() -> None:
         bench_strap(args.repeat, args.baseline)
     if "e" in sections:
         bench_events(args.repeat)
+    if "f" in sections:
+        bench_reference(args.repeat)
+
+
+def bench_reference(repeat: int) -> None:
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    from flywheel_mj.reference import solve, solve_strap
+    from flywheel_mj.reference.stickslip import METHODS
+    print(f"(f) the reference ODE, 8 s at 1 ms output, best of {repeat}")
+    t = Simulation().times
+    for method in METHODS:
+        s = best_of(lambda m=method: solve(Device(), seed_workout(), t, method=m), repeat)
+        print(f"    solve, seed workout, method {method:<11}: {s * 1e3:7.1f} ms")
+    pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+    s = best_of(lambda: solve_strap(Device(mode="strap"), pulls, t), max(1, repeat // 2))
+    print(f"    solve_strap, seed strap workout    : {s * 1e3:7.1f} ms")
 
 
 def bench_events(repeat: int) -> None:

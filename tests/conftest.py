@@ -1,6 +1,15 @@
 """Test-session set-up: choose the offscreen GL backend before any test imports mujoco,
 as the ``flywheel-mj`` command does (``import flywheel_mj`` itself has no side effects)."""
 
+import pytest
+
 from flywheel_mj.render.gl import select_backend
 
 select_backend()
+
+
+@pytest.fixture(scope="session")
+def validation_report():
+    """`flywheel-mj validate`'s full report, run once per test session (about 40 s)."""
+    from flywheel_mj.validate import run_validation
+    return run_validation()

@@ -88,9 +88,13 @@ def test_module_entry_point_runs_as_a_subprocess(tmp_path):
         "flywheel-mj: error: inertia must be finite and in (0, 1000] kg m^2 (got -2)"]
 
 
-def test_validate_quick_passes_and_writes_json(tmp_path, capsys):
+def test_validate_passes_and_writes_json(tmp_path, capsys, monkeypatch, validation_report):
+    """The command prints the table, writes the JSON and exits 0; the report is the
+    session's one validation run (conftest), handed to the command."""
+    from flywheel_mj import validate
+    monkeypatch.setattr(validate, "run_validation", lambda **kw: validation_report)
     path = tmp_path / "v.json"
-    assert main(["validate", "--quick", "--json", str(path)]) == 0
+    assert main(["validate", "--json", str(path)]) == 0
     report = json.loads(path.read_text())
     from flywheel_mj.params import INPUT_MODES, INTEGRATORS
     from flywheel_mj.validate import SCENARIOS

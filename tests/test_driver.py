@@ -57,9 +57,18 @@ def test_rk4_stages_see_the_torque_at_their_own_times():
 
 
 @pytest.mark.parametrize("integrator", [i for i in INTEGRATORS if i != "rk4"])
-def test_one_stage_integrators_ignore_the_input_mode(integrator):
-    runs = [simulate(sim=Simulation(integrator=integrator, input=m, t_end=2.0)) for m in INPUT_MODES]
+def test_one_stage_integrators_evaluate_the_input_once_at_the_step_start(integrator):
+    """A one-stage integrator evaluates forces once per step, at t_k: the input plugin's
+    record of what it applied is u(t_k) exactly, in either input mode, so the two modes
+    give the same run (while RK4's record with continuous input is Simpson's average)."""
+    profile = seed_workout()
+    runs = [simulate(profile=profile, sim=Simulation(integrator=integrator, input=m, t_end=2.0))
+            for m in INPUT_MODES]
+    for run in runs:
+        np.testing.assert_array_equal(run.tau_step, profile(run.t[:-1]))
     np.testing.assert_array_equal(runs[0].omega, runs[1].omega)
+    rk4 = simulate(profile=profile, sim=Simulation(t_end=2.0))
+    assert np.max(np.abs(rk4.tau_step - profile(rk4.t[:-1]))) > 1e-4
 
 
 def test_runs_are_deterministic():

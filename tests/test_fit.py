@@ -21,6 +21,9 @@ from flywheel_mj.params import Device, ParameterError, Simulation
 from flywheel_mj.profiles import seed_workout
 from flywheel_mj.reference import coastdown, solve, stop_time
 
+#: Fits over the ODE: slow (still part of the default run).
+pytestmark = pytest.mark.slow
+
 TRUTH = Device()                     # I = 0.18 kg m², b = 0.03 N m s, τ_c = 0.02 N m
 RIGID = ("inertia", "damping", "friction")
 

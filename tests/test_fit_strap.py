@@ -24,6 +24,9 @@ from flywheel_mj.profiles import PulseTrain, SinePulse
 from flywheel_mj.reference import solve_strap
 from flywheel_mj.reference.strap_closed_form import damped_frequency, natural_frequency
 
+#: Fits over the ODE: slow (still part of the default run).
+pytestmark = pytest.mark.slow
+
 #: k = 3000 N/m, c = 15 N s/m: the strap rings at 18.7 Hz, damping ratio 0.31
 TRUTH = Device(mode="strap", strap_stiffness=3000.0, strap_damping=15.0)
 #: the fits start from the defaults (k = 2e4 N/m, c = 50 N s/m), far from the truth

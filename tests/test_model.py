@@ -146,6 +146,11 @@ def test_the_wheel_carries_the_plugin_and_the_models_and_runs_installed(tmp_path
     assert scene.is_relative_to(target) and library.is_relative_to(target), out
     assert (scene.parent / "README.md").is_file()
     assert peak_tension > 10.0  # the strap plugin acted
+    # Run from inside the checkout, `flywheel_mj` is the checkout's package, whose folder
+    # holds no `models` package: the lookup falls back to the repository's models/.
+    out = subprocess.run([sys.executable, "-S", "-c", code], cwd=REPO, env=env, check=True,
+                         capture_output=True, text=True).stdout.split()
+    assert Path(out[0]) == REPO / "models" / "scene.xml" and float(out[2]) > 10.0
 
 
 def test_polynomial_joint_damping_is_native_drag():
@@ -224,3 +229,13 @@ def test_the_mjx_variant_has_no_plugin_and_is_the_rigid_device():
     assert np.max(np.abs(np.array(omega) - full)) < 1e-6
     with pytest.raises(ParameterError, match="rigid mode only"):
         mjx_model(Device(mode="strap"))
+
+
+def test_the_model_folder_has_its_card_license_and_picture():
+    """Menagerie's check: a model folder ships its README (model card), LICENSE, scene and
+    a picture of the model, and the card shows the picture."""
+    folder = model_dir()
+    for name in ("README.md", "LICENSE", "scene.xml", "flywheel.xml", "flywheel.png"):
+        assert (folder / name).is_file(), name
+    assert "flywheel.png" in (folder / "README.md").read_text()
+    assert (folder / "flywheel.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

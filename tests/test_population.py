@@ -192,6 +192,7 @@ def test_population_results_do_not_depend_on_workers(tmp_path):
     assert len(lines) == 25 and lines[0].startswith("user,amplitude,noise_std,rest,noise_seed,work")
 
 
+@pytest.mark.slow
 def test_dask_run_equals_local_run(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed "
                                       '(pip install "flywheel-mj[dask]")')
@@ -227,8 +228,9 @@ def test_summary_statistics_stream_in_bounded_memory():
             exact = np.sort(x[:, j])
             lo, hi = exact[int(np.floor(p / 100 * 4999)) - 1], exact[int(np.ceil(p / 100 * 4999)) + 1]
             est = d[name][f"p{p}"]
-            assert min(lo, hi) * (1 - 2 * SKETCH_ALPHA) - 1e-12 <= est or est <= 0
-            assert abs(est) <= max(abs(lo), abs(hi)) * (1 + 2 * SKETCH_ALPHA)
+            # the sketch's relative accuracy α on |x|, for either sign of the quantile
+            lo, hi = min(lo, hi), max(lo, hi)
+            assert lo - 2 * SKETCH_ALPHA * abs(lo) - 1e-12 <= est <= hi + 2 * SKETCH_ALPHA * abs(hi) + 1e-12
     assert sum(len(b) for b in s.buckets) < 5000
 
 

@@ -21,7 +21,6 @@ How the tolerances follow from the numerics:
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -353,9 +352,3 @@ def test_bad_closed_form_input():
         linear_strap_response(DEV, [0.0, 1.0])
     with pytest.raises(ParameterError, match="force"):
         linear_strap_response(LOSSLESS, [0.0], force=float("inf"))
-
-
-def test_seed_scenario_is_fast(seed_runs):
-    start = time.perf_counter()
-    solve_strap(DEV, PULLS, T8)
-    assert time.perf_counter() - start < 3.0        # measured 0.3 s

@@ -3,12 +3,12 @@
 import pytest
 
 from flywheel_mj import cli, validate
-from flywheel_mj.validate import Check, Report, Row, run_validation
+from flywheel_mj.validate import Check, Report, Row
 
 
 @pytest.fixture(scope="module")
-def report():
-    return run_validation()
+def report(validation_report):
+    return validation_report
 
 
 def rows(report, scenario, integrator=None, input_mode=None, events="locate"):

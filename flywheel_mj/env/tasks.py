@@ -130,7 +130,7 @@ class FlywheelTask(base.Task):
         spec = self.action_spec(physics)
         u = float(np.asarray(action, dtype=float).reshape(-1)[0])
         if not np.isfinite(u):
-            raise ValueError(f"the action must be finite (got {u!r} {self.ACTUATOR})")
+            raise ParameterError(f"the action must be finite (got {u!r} {self.ACTUATOR})")
         u = min(max(u, spec.minimum[0]), spec.maximum[0])  # outside the spec: clipped
         self._phase_before = self.phase(physics)
         if self._phase_before[0] not in self.ACTIVE_PHASES:

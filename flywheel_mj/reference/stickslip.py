@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..params import ParameterError
+from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forced_response, forcing_pieces, stop_time, zero_order_hold
 
 INPUTS = ("continuous", "held")
@@ -230,7 +230,7 @@ class _NumericSegment(_Segment):
         sol = solve_ivp(rhs, (t0, self.c), np.array(y0, dtype=float), method="DOP853",
                         rtol=self.rtol, atol=self.atol, dense_output=True, events=events)
         if not sol.success:
-            raise RuntimeError(f"reference solver failed at t = {sol.t[-1]:g} s: {sol.message}")
+            raise ReferenceFailed(f"reference solver failed at t = {sol.t[-1]:g} s: {sol.message}")
         if sol.status == 1:                             # stopped: ω = 0 event
             t_end, y_end = float(sol.t_events[0][0]), sol.y_events[0][0].copy()
             y_end[1] = 0.0
@@ -338,7 +338,7 @@ def _solve_continuous(dev, profile, t_eval, w0, method, rtol, atol):
             t_start = t
             t, y, out, nf = seg.slip(t, y, s, t_eval[i:])
             if t <= t_start:
-                raise RuntimeError(f"reference solver made no progress at t = {t:.17g} s")
+                raise ReferenceFailed(f"reference solver made no progress at t = {t:.17g} s")
             m = len(out[0])
             for col, val in zip(cols, out):
                 col[i:i + m] = val

@@ -47,7 +47,7 @@ import numpy as np
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
-from ..params import ParameterError
+from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forcing_pieces
 from .stickslip import INPUTS, _check_t_eval, _is_number, _profile_values
 
@@ -405,7 +405,7 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
     while True:
         solver.step()
         if solver.status == "failed":
-            raise RuntimeError(f"strap reference: the ODE solver failed at t = {solver.t:g} s")
+            raise ReferenceFailed(f"strap reference: the ODE solver failed at t = {solver.t:g} s")
         ta, tb, dense = solver.t_old, solver.t, solver.dense_output()
         hit = _first_exit(A, e0, dense, ta, tb) if kinds else None
         if hit is not None:
@@ -432,7 +432,7 @@ def _integrate(P, segments, t_out, y0, rtol, atol):
         while t < c:
             n_phases += 1
             if n_phases > _MAX_PHASES:
-                raise RuntimeError(f"strap reference: more than {_MAX_PHASES} phases by t = {t:.17g} s "
+                raise ReferenceFailed(f"strap reference: more than {_MAX_PHASES} phases by t = {t:.17g} s "
                                    "(Zeno-like switching?)")
             t_new, y_new, kind, nf = _run_phase(P, ph, force, t, y, c, rtol, atol, out)
             nfev += nf
@@ -440,7 +440,7 @@ def _integrate(P, segments, t_out, y0, rtol, atol):
                 y_new[2], y_new[3], y_new[6] = y[2], 0.0, y[6]
             zero_run = zero_run + 1 if t_new <= t else 0
             if zero_run > _MAX_ZERO_PHASES:
-                raise RuntimeError(f"strap reference: no progress at t = {t:.17g} s ({kind})")
+                raise ReferenceFailed(f"strap reference: no progress at t = {t:.17g} s ({kind})")
             instant = t_new - t_phase <= 1e-12 * max(1.0, abs(t_phase))
             t, y = t_new, y_new
             if kind is not None:

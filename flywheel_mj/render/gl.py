@@ -26,6 +26,7 @@ import importlib
 import os
 import sys
 import threading
+from ..errors import RenderUnavailable
 
 #: Offscreen backends tried by `select_backend`, in order.
 CANDIDATES = ("egl", "osmesa")
@@ -43,8 +44,6 @@ _lock = threading.Lock()
 _verified: str | None = None  # backend proven to create a context in this process
 
 
-class RenderUnavailable(RuntimeError):
-    """No OpenGL backend for offscreen rendering works in this process (one-line message)."""
 
 
 def _loads(names) -> bool:

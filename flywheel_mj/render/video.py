@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..errors import VideoError
 from ..params import ParameterError
 from .frames import check_fps, check_size, frame_times, iter_frames, _model_for
 
@@ -114,20 +115,20 @@ class _Encoder:
     def put(self, item) -> None:
         while True:
             if self.error is not None:
-                raise RuntimeError(f"writing the video failed: {self.error}") from self.error
+                raise VideoError(f"writing the video failed: {self.error}") from self.error
             try:
                 self.queue.put(item, timeout=0.1)
                 return
             except queue.Full:
                 if not self.thread.is_alive() and self.error is None:
-                    raise RuntimeError("the video encoder thread stopped") from None
+                    raise VideoError("the video encoder thread stopped") from None
 
     def finish(self) -> None:
         """Wait until every frame is written; re-raise the worker's error."""
         self.put(None)
         self.thread.join()
         if self.error is not None:
-            raise RuntimeError(f"writing the video failed: {self.error}") from self.error
+            raise VideoError(f"writing the video failed: {self.error}") from self.error
 
     def abort(self) -> None:
         """Stop the worker after its current frame, dropping the queued ones."""
@@ -315,7 +316,7 @@ def iter_video(path, info: VideoInfo | None = None):
                 proc.kill()
         err = proc.stderr.read().decode(errors="replace").strip().splitlines()
         if proc.wait() != 0 or data:
-            raise RuntimeError(f"ffmpeg could not decode {str(path)!r}: "
+            raise VideoError(f"ffmpeg could not decode {str(path)!r}: "
                                f"{err[-1] if err else 'truncated output'}")
 
 

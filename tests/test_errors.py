@@ -1,0 +1,36 @@
+"""One error family: every error the package raises on purpose is a `FlywheelError`, and
+still the built-in it refines; MuJoCo's spellings of the integrators are accepted."""
+
+import pytest
+
+import flywheel_mj
+from flywheel_mj import errors
+from flywheel_mj.driver import simulate
+from flywheel_mj.params import Device, Simulation
+
+
+@pytest.mark.parametrize("cls,builtin", [
+    (errors.ParameterError, ValueError), (errors.SimulationDiverged, RuntimeError),
+    (errors.RenderUnavailable, RuntimeError), (errors.PluginUnavailable, RuntimeError),
+    (errors.VideoError, RuntimeError), (errors.ReferenceFailed, RuntimeError)])
+def test_every_error_is_a_flywheel_error_and_its_builtin(cls, builtin):
+    assert issubclass(cls, errors.FlywheelError) and issubclass(cls, builtin)
+
+
+def test_the_package_raises_them():
+    with pytest.raises(flywheel_mj.FlywheelError, match="inertia must be finite"):
+        Device(inertia=-1.0)
+    stiff = Device(mode="strap", strap_stiffness=1e8, handle_mass=1e-3)
+    with pytest.raises(flywheel_mj.FlywheelError):
+        simulate(stiff, sim=Simulation(t_end=0.5, integrator="euler", events="off"))
+    from flywheel_mj import env
+    environment = env.load("hold_speed", random=0)
+    environment.reset()
+    with pytest.raises(flywheel_mj.ParameterError, match="action must be finite"):
+        environment.step([float("nan")])
+
+
+@pytest.mark.parametrize("spelling,name", [("RK4", "rk4"), ("Euler", "euler"),
+                                           ("implicitfast", "implicitfast"), ("DISCRETE", "discrete")])
+def test_integrators_in_mujocos_spellings(spelling, name):
+    assert Simulation(integrator=spelling).integrator == name
