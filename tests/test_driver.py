@@ -85,9 +85,13 @@ def test_lossless_work_equals_kinetic_energy(integrator, input_mode):
     traj = simulate(dev, seed_workout(), Simulation(integrator=integrator, input=input_mode))
     scale = np.sum(np.abs(traj.tau_step * traj.omega_mid)) * traj.dt
     assert abs(traj.work[-1] - traj.K[-1]) <= 1e-9 * scale
-    # The exact lossless answer: each pulse adds 2τ0T/(πI) to ω.
+    # The exact lossless answer: each pulse adds 2τ0T/(πI) to ω. RK4 with the input at its
+    # stage times gets it to round-off; a held (or once-per-step) input is a left Riemann sum
+    # of ∫τ dt, off by (h²/12)·(τ'(T) − τ'(0)) = −(h²/12)·π·τ0/T per sine pulse (the h/2
+    # term vanishes, τ = 0 at both ends): 2.06e-7 of each pulse's ∫τ = 2τ0T/π, so 4.1e-7 in
+    # K ∝ ω² (measured 4.11e-7); 1e-6 bounds it.
     omega_exact = 3 * 2 * 1.8 * 2.0 / (np.pi * 0.18)
-    assert traj.K[-1] == pytest.approx(0.5 * 0.18 * omega_exact**2, rel=1e-2 if input_mode == "held"
+    assert traj.K[-1] == pytest.approx(0.5 * 0.18 * omega_exact**2, rel=1e-6 if input_mode == "held"
                                        or integrator != "rk4" else 1e-12)
 
 

@@ -19,12 +19,16 @@ PULLS = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
 
 @pytest.mark.parametrize("k,c", [(1e2, 0.1), (2e4, 1.0), (2e4, 50.0), (1e6, 50.0)])
 def test_taut_linear_strap_rings_at_the_closed_form_frequency(k, c):
-    """ω_d = √(k(1/m + r²/I))·√(1 − ζ²), from the trace of a pluck, within 1% (measured ~1e-7:
-    RK4's phase error at 100 steps a period)."""
+    """ω_d = √(k(1/m + r²/I))·√(1 − ζ²), from the trace of a pluck run at 100 steps a period
+    (ω_d·h = 2π/100). Two errors bound it: RK4's relative frequency error (ω h)⁴/120 (1.3e-7,
+    measured 1.30e-7 where the ringing is light), and timing the zero crossings of a
+    decaying trace by linear interpolation, at most ζ·(ω h)²/8 (measured 8.6e-6 at ζ = 0.4)."""
     dev = STRAP.replace(strap_stiffness=k, strap_damping=c)
     zeta = strap.damping_ratio(dev)
     expected = strap.natural_frequency(dev) * math.sqrt(1 - zeta**2)
-    assert pluck_frequency(dev, 15.0) == pytest.approx(expected, rel=1e-2)
+    wh = 2 * math.pi / 100
+    tol = 2 * wh**4 / 120 + zeta * wh**2 / 8
+    assert pluck_frequency(dev, 15.0) == pytest.approx(expected, rel=tol)
 
 
 @pytest.mark.parametrize("integrator,input_mode", [("rk4", "continuous"), ("rk4", "held"),
