@@ -207,7 +207,7 @@ def build_config(tables: dict[str, dict[str, Any]]) -> RunConfig:
         workout["amplitude"] = SEED_TORQUE / device.pulley_radius
     workout.update(tables.get("workout", {}))
     config = RunConfig(device=device, workout=workout, sim=sim)
-    config.profile  # validate the workout now, not at run time
+    _ = config.profile  # build (and so validate) the workout now, not at run time
     return config
 
 

@@ -186,7 +186,7 @@ def bench_events(repeat: int) -> None:
             runs = {}
             for events in ("off", "locate"):
                 s_ = sim.replace(input=mode, events=events)
-                runs[events] = best_of(lambda s_=s_: simulate(device, profile, s_), repeat)
+                runs[events] = best_of(lambda s_=s_, d=device, p=profile: simulate(d, p, s_), repeat)
             n = len(simulate(device, profile, sim.replace(input=mode)).meta["located_events"])
             print(f"    {label:<19} {mode:<10}: off {runs['off'] * 1e3:7.1f} ms, locate "
                   f"{runs['locate'] * 1e3:7.1f} ms ({n:2d} events), ratio "
@@ -203,13 +203,13 @@ def bench_rigid(device, profile, steps: int, repeat: int) -> None:
     for integrator in INTEGRATORS:
         for mode in INPUT_MODES:
             sim = Simulation(integrator=integrator, input=mode)
-            t = best_of(lambda: simulate(device, profile, sim), args.repeat)
+            t = best_of(lambda sim=sim: simulate(device, profile, sim), args.repeat)
             print(f"    {integrator:<12} {mode:<10}: {t * 1e3:8.2f} ms = {t / t_tut:5.2f} x tutorial")
 
     print("(b) fast path against bare mujoco.rollout (same model, same controls)")
     for integrator in ("euler", "rk4"):
         sim = Simulation(integrator=integrator, input="held", events="off")  # one rollout call
-        t_fast = best_of(lambda: simulate(device, profile, sim), args.repeat)
+        t_fast = best_of(lambda sim=sim: simulate(device, profile, sim), args.repeat)
         t_bare = bare_rollout_seconds(integrator, args.repeat)
         print(f"    {integrator:<6}: package {steps / t_fast / 1e6:.3f} M steps/s, bare rollout "
               f"{steps / t_bare / 1e6:.3f} M steps/s, ratio {t_bare / t_fast:.2f} (target >= 0.8)")
@@ -229,7 +229,7 @@ def bench_rigid(device, profile, steps: int, repeat: int) -> None:
         for label, sets in [("rk4 held", ["input=held"]), ("rk4 continuous", [])]:
             argv = ["simulate", "--out", str(Path(tmp) / "run")] + [a for s_ in sets for a in ("--set", s_)]
             with contextlib.redirect_stdout(io.StringIO()):
-                t = best_of(lambda: cli_main(argv), 3)
+                t = best_of(lambda argv=argv: cli_main(argv), 3)
             print(f"    {label:<15}: {t:.3f} s")
 
 if __name__ == "__main__":

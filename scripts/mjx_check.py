@@ -27,7 +27,7 @@ def main() -> None:
         import jax.numpy as jp
         from mujoco import mjx
     except ImportError as err:
-        raise SystemExit(f"mjx_check: needs mujoco-mjx and jax ({err}); pip install mujoco-mjx jax")
+        raise SystemExit(f"mjx_check: needs mujoco-mjx and jax ({err}); pip install mujoco-mjx jax") from None
     jax.config.update("jax_enable_x64", True)
     import importlib.metadata as md
 

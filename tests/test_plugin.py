@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import flywheel_mj
-from flywheel_mj.driver import (CONTROL_SPEC, STATE_SPEC, Layout, configure, control_matrix,
+from flywheel_mj.driver import (CONTROL_SPEC, Layout, configure, control_matrix,
                                 initial_state, run_fast, run_plain, step_inputs)
 from flywheel_mj.model import compile_model, device_path, scene_path, strap_config
 from flywheel_mj.params import Device, Simulation

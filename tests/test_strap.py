@@ -10,7 +10,7 @@ from flywheel_mj.cli import main
 from flywheel_mj.driver import initial_state, simulate
 from flywheel_mj.model import compile_model
 from flywheel_mj.params import Device, ParameterError, Simulation
-from flywheel_mj.profiles import ConstantPulse, PulseTrain, SinePulse, zero_profile
+from flywheel_mj.profiles import PulseTrain, SinePulse, zero_profile
 from flywheel_mj.studies.strap import pluck_frequency
 
 STRAP = Device(mode="strap")

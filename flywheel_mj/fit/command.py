@@ -225,7 +225,7 @@ def save_strap_figure(result, trace, path: str | Path) -> Path:
     axs[0, 0].legend(loc="best", fontsize=8)
     axs[0, 1].set_title(f"zoom {centre - 0.03:.3g}..{centre + 0.12:.3g} s"
                         + (" (first turnaround)" if turn is not None else ""), fontsize=9)
-    axs[0, 2].set_title(f"residuals (RMS: " + ", ".join(f"{result.residual_rms[c]:.3g}" for c in chans)
+    axs[0, 2].set_title("residuals (RMS: " + ", ".join(f"{result.residual_rms[c]:.3g}" for c in chans)
                         + ")", fontsize=9)
     axs[-1, 0].plot(t, result.force, color="darkgreen", lw=1)
     axs[-1, 0].set_ylabel("F_user (N)")

@@ -116,7 +116,7 @@ def _unit_factor(role: str, header: str, unit: str | None) -> float:
 def _locate(header: list[str], source: str, strap: bool = False) -> dict[str, tuple[int, float, str]]:
     found: dict[str, tuple[int, float, str]] = {}
     parsed = []
-    for i, h in enumerate(header):
+    for h in header:
         m = _HEADER.match(h)
         parsed.append((m.group(1).lower(), m.group(2)) if m else (h.strip().lower(), None))
     roles = {**ROLES, **STRAP_ROLES} if strap else ROLES

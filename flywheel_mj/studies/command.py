@@ -134,7 +134,8 @@ def strap_figure(rows, path: Path) -> None:
     for c in sorted({r.damping for r in rows}):
         sel = [r for r in rows if r.damping == c]
         k = np.array([r.stiffness for r in sel])
-        get = lambda name: np.array([getattr(r, name) for r in sel], dtype=float)  # noqa: E731
+        def get(name, sel=sel):
+            return np.array([getattr(r, name) for r in sel], dtype=float)
         label = f"c = {c:g} N s/m"
         axs[0, 0].plot(k, get("peak_tension"), "o-", label=label)
         axs[0, 1].plot(k, get("damped_frequency"), "-", label=f"closed form, {label}")

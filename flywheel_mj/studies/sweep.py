@@ -158,7 +158,8 @@ def sweep_figure(result: SweepResult, path) -> None:
         x = x_all[sel]
         color = cmap(g / max(len(groups) - 1, 1)) if value is not None else None
         label = "" if value is None else f"{result.keys[1]} = {value:g}"
-        get = lambda name: result.rows[sel, cols[name]]  # noqa: E731
+        def get(name, sel=sel):
+            return result.rows[sel, cols[name]]
         axs[0, 0].plot(x, get("peak_omega"), "o-", ms=3, color=color, label=label or None)
         axs[0, 1].plot(x, get("peak_energy"), "o-", ms=3, color=color, label=label or None)
         axs[2, 0].plot(x, get("work"), "o-", ms=3, color=color, label=label or None)
