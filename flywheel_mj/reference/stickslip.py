@@ -17,7 +17,6 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forced_response, forcing_pieces, stop_time, zero_order_hold
@@ -227,6 +226,7 @@ class _NumericSegment(_Segment):
             def events(t, y):
                 return s * y[1]
             events.terminal, events.direction = True, -1.0
+        from scipy.integrate import solve_ivp  # only here: the closed-form paths need no scipy
         sol = solve_ivp(rhs, (t0, self.c), np.array(y0, dtype=float), method="DOP853",
                         rtol=self.rtol, atol=self.atol, dense_output=True, events=events)
         if not sol.success:
