@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import ParameterError
-from .profiles import PulseTrain, SinePulse, _finite
+from .params import ParameterError, check_number
+from .profiles import PulseTrain, SinePulse
 
 
 def _delegate_windows(base):
@@ -41,8 +41,8 @@ class FatigueState:
     recovery: float = 0.05  #: 1/s
 
     def __post_init__(self):
-        object.__setattr__(self, "rate", _finite("fatigue_rate", self.rate, 0.0, 1e3))
-        object.__setattr__(self, "recovery", _finite("recovery_rate", self.recovery, 0.0, 1e3))
+        object.__setattr__(self, "rate", check_number("fatigue_rate", self.rate, 0.0, 1e3))
+        object.__setattr__(self, "recovery", check_number("recovery_rate", self.recovery, 0.0, 1e3))
 
     def fatigue(self, t) -> np.ndarray:
         """f(t), dimensionless, any shape of t (s)."""
@@ -81,8 +81,8 @@ class WithBraking:
     duration: float = 1.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("brake_amplitude", self.amplitude, 0.0, 1e5))
-        object.__setattr__(self, "duration", _finite("brake_duration", self.duration, 0.0, 1e4, low_open=True))
+        object.__setattr__(self, "amplitude", check_number("brake_amplitude", self.amplitude, 0.0, 1e5))
+        object.__setattr__(self, "duration", check_number("brake_duration", self.duration, 0.0, 1e4, low_open=True))
         ends = [e for _, e in self.base.windows()]
         starts = [s for s, _ in self.base.windows()][1:]
         for end, nxt in zip(ends, starts):
@@ -124,14 +124,14 @@ class Noisy:
     rate: float = 100.0
 
     def __post_init__(self):
-        object.__setattr__(self, "white", _finite("noise_std", self.white, 0.0, 1e4))
-        object.__setattr__(self, "low", _finite("noise_lf_std", self.low, 0.0, 1e4))
-        object.__setattr__(self, "bandwidth", _finite("noise_bandwidth", self.bandwidth, 0.0, 1e3, low_open=True))
-        object.__setattr__(self, "rate", _finite("noise_rate", self.rate, 0.0, 1e5, low_open=True))
+        object.__setattr__(self, "white", check_number("noise_std", self.white, 0.0, 1e4))
+        object.__setattr__(self, "low", check_number("noise_lf_std", self.low, 0.0, 1e4))
+        object.__setattr__(self, "bandwidth", check_number("noise_bandwidth", self.bandwidth, 0.0, 1e3, low_open=True))
+        object.__setattr__(self, "rate", check_number("noise_rate", self.rate, 0.0, 1e5, low_open=True))
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise ParameterError(f"noise_seed must be an integer ≥ 0 (got {self.seed!r})")
 
-    def _draws(self, t_end: float):
+    def draws(self, t_end: float):
         """White samples on the grid k/rate up to t_end, and the cosines' frequencies and
         phases; a prefix of the same sequence whatever t_end (so u(t) does not depend on
         how far it is evaluated)."""
@@ -143,7 +143,7 @@ class Noisy:
     def noise(self, t) -> np.ndarray:
         """The noise alone at t (s), before the rep-window mask, N m."""
         t = np.asarray(t, dtype=float)
-        white, freqs, phases = self._draws(float(np.max(t)) if t.size else 0.0)
+        white, freqs, phases = self.draws(float(np.max(t)) if t.size else 0.0)
         grid = np.arange(white.size) / self.rate
         out = self.white * np.interp(t, grid, white)
         if self.low > 0:
@@ -253,7 +253,7 @@ class ForceVelocity:
     omega_max: float = 30.0
 
     def __post_init__(self):
-        object.__setattr__(self, "omega_max", _finite("omega_max", self.omega_max, 0.0, 1e5, low_open=True))
+        object.__setattr__(self, "omega_max", check_number("omega_max", self.omega_max, 0.0, 1e5, low_open=True))
 
     def torque_at(self, t, omega) -> np.ndarray:
         """τ_user (N m) at times t (s) and wheel speeds omega (rad/s), broadcast."""

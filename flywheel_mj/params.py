@@ -35,6 +35,34 @@ def check_input_range(values, lo: float, hi: float, unit: str) -> None:
             f"amplitude: the user input must stay within [{lo:g}, {hi:g}] {unit} (peak {peak:g} {unit})")
 
 
+def describe_range(low: float, high: float, low_open: bool = False, unit: str = "") -> str:
+    """An accepted range as text: "(0, 1000] kg m^2", "[0, inf) kg"."""
+    lo = "(" if low_open or low == -math.inf else "["
+    hi = ")" if high == math.inf else "]"
+    return f"{lo}{low:g}, {high:g}{hi} {unit}".rstrip()
+
+
+def check_number(name: str, value: Any, low: float = -math.inf, high: float = math.inf, *,
+                 low_open: bool = False, unit: str = "") -> float:
+    """`value` as a float, or a one-line ParameterError naming `name` and the accepted range.
+
+    The package's one validator of numbers: a bool or a non-number is refused, and so is a
+    NaN, an infinity or a value outside [low, high] (or (low, high] with `low_open`).
+    """
+    bounded = low > -math.inf or high < math.inf
+    text = describe_range(low, high, low_open, unit)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        where = f" in {text}" if bounded else ""
+        raise ParameterError(f"{name} must be a number{where} (got {value!r})")
+    number = float(value)
+    ok = math.isfinite(number) and number <= high and (number > low if low_open else number >= low)
+    if not ok:
+        if not bounded:
+            raise ParameterError(f"{name} must be a finite number (got {value!r})")
+        raise ParameterError(f"{name} must be finite and in {text} (got {number:g})")
+    return number
+
+
 @dataclass(frozen=True)
 class Field:
     """Description of one numeric parameter: unit, range, what it means."""
@@ -46,20 +74,10 @@ class Field:
     doc: str
 
     def describe_range(self) -> str:
-        lo = "(" if self.low_open else "["
-        return f"{lo}{self.low:g}, {self.high:g}] {self.unit}".rstrip()
+        return describe_range(self.low, self.high, self.low_open, self.unit)
 
     def check(self, name: str, value: Any) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(
-                f"{name} must be a number in {self.describe_range()} (got {value!r})")
-        value = float(value)
-        ok = math.isfinite(value) and value <= self.high and (
-            value > self.low if self.low_open else value >= self.low)
-        if not ok:
-            raise ParameterError(
-                f"{name} must be finite and in {self.describe_range()} (got {value:g})")
-        return value
+        return check_number(name, value, self.low, self.high, low_open=self.low_open, unit=self.unit)
 
 
 def _param(default: float, unit: str, low: float, high: float, doc: str,

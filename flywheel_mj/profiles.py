@@ -11,24 +11,12 @@ derivative jumps, which an accurate integrator must not step across) and its rep
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
-from .params import ParameterError
-
-
-def _finite(name: str, value, low: float, high: float, *, low_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"{name} must be a number (got {value!r})")
-    value = float(value)
-    ok = math.isfinite(value) and value <= high and (value > low if low_open else value >= low)
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ParameterError(f"{name} must be finite and in {bracket}{low:g}, {high:g}] (got {value:g})")
-    return value
+from .params import ParameterError, check_number
 
 
 MAX_AMPLITUDE = 1e5  # |τ0| in N m (or N); far above any human, below float trouble
@@ -56,8 +44,8 @@ class SinePulse(Pulse):
     duration: float = 2.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
-        object.__setattr__(self, "duration", _finite("rep_duration", self.duration, 0.0, 1e4, low_open=True))
+        object.__setattr__(self, "amplitude", check_number("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
+        object.__setattr__(self, "duration", check_number("rep_duration", self.duration, 0.0, 1e4, low_open=True))
 
     def value(self, u):
         inside = (u >= 0.0) & (u <= self.duration)
@@ -72,8 +60,8 @@ class ConstantPulse(Pulse):
     duration: float = 2.0
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
-        object.__setattr__(self, "duration", _finite("rep_duration", self.duration, 0.0, 1e5, low_open=True))
+        object.__setattr__(self, "amplitude", check_number("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
+        object.__setattr__(self, "duration", check_number("rep_duration", self.duration, 0.0, 1e5, low_open=True))
 
     def value(self, u):
         return np.where((u >= 0.0) & (u < self.duration), self.amplitude, 0.0)
@@ -89,9 +77,9 @@ class TrapezoidPulse(Pulse):
     fall: float = 0.4
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _finite("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
+        object.__setattr__(self, "amplitude", check_number("amplitude", self.amplitude, -MAX_AMPLITUDE, MAX_AMPLITUDE))
         for name in ("rise", "hold", "fall"):
-            object.__setattr__(self, name, _finite(name, getattr(self, name), 0.0, 1e4))
+            object.__setattr__(self, name, check_number(name, getattr(self, name), 0.0, 1e4))
         if self.duration <= 0.0:
             raise ParameterError("rise + hold + fall must be > 0 s (got 0)")
 
@@ -128,10 +116,10 @@ class PulseTrain:
     scales: tuple[float, ...] = ()
 
     def __post_init__(self):
-        starts = tuple(_finite("rep_starts", s, 0.0, 1e7) for s in self.starts)
+        starts = tuple(check_number("rep_starts", s, 0.0, 1e7) for s in self.starts)
         if self.scales and len(self.scales) != len(starts):
             raise ParameterError(f"scales must give one factor per rep ({len(starts)}), got {len(self.scales)}")
-        object.__setattr__(self, "scales", tuple(_finite("scales", x, 0.0, 1e3) for x in self.scales))
+        object.__setattr__(self, "scales", tuple(check_number("scales", x, 0.0, 1e3) for x in self.scales))
         for a, b in zip(starts, starts[1:]):
             if b < a + self.pulse.duration - 1e-12:
                 raise ParameterError(
@@ -141,7 +129,7 @@ class PulseTrain:
 
     def fatigued(self, per_rep: float) -> "PulseTrain":
         """The same train with rep i's amplitude times (1 − per_rep)^i (i from 0)."""
-        per_rep = _finite("fatigue_per_rep", per_rep, 0.0, 1.0)
+        per_rep = check_number("fatigue_per_rep", per_rep, 0.0, 1.0)
         base = self.scales or (1.0,) * len(self.starts)
         return PulseTrain(self.pulse, self.starts,
                           tuple(b * (1.0 - per_rep) ** i for i, b in enumerate(base)))
@@ -151,7 +139,7 @@ class PulseTrain:
         """`reps` pulses, each followed by `rest` seconds, the first at `first` s."""
         if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or not 0 <= reps <= 100_000:
             raise ParameterError(f"reps must be an integer in [0, 100000] (got {reps!r})")
-        rest = _finite("rest", rest, 0.0, 1e6)
+        rest = check_number("rest", rest, 0.0, 1e6)
         period = pulse.duration + rest
         return cls(pulse, tuple(first + i * period for i in range(int(reps))))
 
@@ -196,9 +184,9 @@ def make_profile(kind: str = "sine", *, amplitude: float = 1.8, rep_duration: fl
     if kind not in PULSES:
         raise ParameterError(f"profile must be one of {', '.join(PULSES)} (got {kind!r})")
     if kind == "trapezoid":
-        d = _finite("rep_duration", rep_duration, 0.0, 1e4, low_open=True)
-        rise = 0.2 * d if rise is None else _finite("rise", rise, 0.0, d)
-        fall = 0.2 * d if fall is None else _finite("fall", fall, 0.0, d)
+        d = check_number("rep_duration", rep_duration, 0.0, 1e4, low_open=True)
+        rise = 0.2 * d if rise is None else check_number("rise", rise, 0.0, d)
+        fall = 0.2 * d if fall is None else check_number("fall", fall, 0.0, d)
         if rise + fall > d:
             raise ParameterError(f"rise + fall must be ≤ rep_duration = {d:g} s (got {rise + fall:g})")
         pulse: Pulse = TrapezoidPulse(amplitude, rise, d - rise - fall, fall)

@@ -34,3 +34,22 @@ def test_the_package_raises_them():
                                            ("implicitfast", "implicitfast"), ("DISCRETE", "discrete")])
 def test_integrators_in_mujocos_spellings(spelling, name):
     assert Simulation(integrator=spelling).integrator == name
+
+
+def test_the_one_number_validator():
+    """`params.check_number` serves every validator of the package (Device and Simulation
+    fields, profiles, drives, tasks, the wheel designer, population specs)."""
+    import math
+    from flywheel_mj.params import check_number
+    assert check_number("x", 3, 0.0, 10.0) == 3.0
+    with pytest.raises(flywheel_mj.ParameterError, match=r"^x must be a number in \[0, 10\] kg \(got True\)$"):
+        check_number("x", True, 0.0, 10.0, unit="kg")
+    with pytest.raises(flywheel_mj.ParameterError, match=r"^x must be finite and in \(0, 10\] \(got nan\)$"):
+        check_number("x", math.nan, 0.0, 10.0, low_open=True)
+    with pytest.raises(flywheel_mj.ParameterError, match=r"^x must be finite and in \[0, inf\) kg \(got -1\)$"):
+        check_number("x", -1, 0.0, math.inf, unit="kg")
+    with pytest.raises(flywheel_mj.ParameterError, match=r"^x must be a finite number \(got inf\)$"):
+        check_number("x", math.inf)
+    with pytest.raises(flywheel_mj.ParameterError, match="pulley_mass must be finite and in"):
+        from flywheel_mj.design.mjcf import check_mass
+        check_mass(-1.0)

@@ -137,7 +137,7 @@ def run(args: argparse.Namespace) -> int:
     from ..outputs import staged_outputs, write_json
     from . import mjcf
     base = load_config(args.config) if args.config else RunConfig()
-    pulley_mass = mjcf._check_mass(args.pulley_mass)
+    pulley_mass = mjcf.check_mass(args.pulley_mass)
     target = args.target_inertia
     wheel_target = None
     if target is not None:                  # the wheel makes up what the pulley does not

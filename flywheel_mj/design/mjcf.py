@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model import HINGE, build_spec
-from ..params import Device, ParameterError
+from ..params import Device, ParameterError, check_number
 from .wheels import Wheel
 
 GEOMETRY_BODY = "wheel_geometry"
@@ -42,16 +42,14 @@ def pulley_inertia(device: Device, pulley_mass: float) -> float:
     return 0.5 * pulley_mass * device.pulley_radius**2
 
 
-def _check_mass(pulley_mass) -> float:
-    ok = isinstance(pulley_mass, (int, float)) and not isinstance(pulley_mass, bool)
-    if not ok or not math.isfinite(pulley_mass) or pulley_mass < 0:
-        raise ParameterError(f"pulley_mass must be a finite number >= 0 kg (got {pulley_mass!r})")
-    return float(pulley_mass)
+def check_mass(pulley_mass) -> float:
+    """The pulley drum's mass, kg: a finite number ≥ 0."""
+    return check_number("pulley_mass", pulley_mass, 0.0, math.inf, unit="kg")
 
 
 def designed_device(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 0.0) -> Device:
     """`device` with inertia = wheel (trimesh) + pulley drum, the number `simulate` uses."""
-    return device.replace(inertia=wheel.inertia + pulley_inertia(device, _check_mass(pulley_mass)))
+    return device.replace(inertia=wheel.inertia + pulley_inertia(device, check_mass(pulley_mass)))
 
 
 def wheel_spec(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 0.0,
@@ -63,7 +61,7 @@ def wheel_spec(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 
     geometry gives (see the module docstring). Returns an `MjSpec`.
     """
     import mujoco
-    m_p = _check_mass(pulley_mass)
+    m_p = check_mass(pulley_mass)
     spec = build_spec(designed_device(wheel, device, pulley_mass=m_p))
     wheel_body = spec.body("wheel")
     drum = spec.geom(PULLEY)

@@ -17,7 +17,8 @@ import numpy as np
 from ..model import HANDLE_SLIDE, HINGE, USER_FORCE
 from ..params import ParameterError
 from .physics import YoyoPhysics
-from .tasks import FlywheelTask, _check, tol
+from ..params import check_number
+from .tasks import FlywheelTask, tol
 
 #: Order of the one-hot ``phase`` observation of the strap task.
 STRAP_PHASES = ("concentric", "eccentric")
@@ -79,16 +80,18 @@ class YoyoWorkout(FlywheelTask):
     def __init__(self, *, max_force: float = 60.0, concentric_power: float = 30.0,
                  eccentric_ratio: float = 1.0, power_tolerance: float | None = None,
                  reps: int = 3, start_payout: float = 0.03, random=None, flat_observation=False):
-        self._setup(_check("max_force", max_force, "N", 0.0, 1e4), random, flat_observation)
-        self.concentric_power = _check("concentric_power", concentric_power, "W", 0.0, 1e6)
-        self.eccentric_ratio = _check("eccentric_ratio", eccentric_ratio, "", 0.0, 100.0, low_open=False)
+        self._setup(check_number("max_force", max_force, 0.0, 1e4, low_open=True, unit="N"), random,
+                    flat_observation)
+        self.concentric_power = check_number("concentric_power", concentric_power, 0.0, 1e6,
+                                             low_open=True, unit="W")
+        self.eccentric_ratio = check_number("eccentric_ratio", eccentric_ratio, 0.0, 100.0)
         self._tolerance = 0.1 * self.concentric_power if power_tolerance is None else \
-            _check("power_tolerance", power_tolerance, "W", 0.0, 1e6, low_open=False)
+            check_number("power_tolerance", power_tolerance, 0.0, 1e6, low_open=False, unit="W")
         self._margin = 0.5 * self.concentric_power
         if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or not 1 <= reps <= 10_000:
             raise ParameterError(f"reps must be an integer in [1, 10000] (got {reps!r})")
         self.reps = int(reps)
-        self.start_payout = _check("start_payout", start_payout, "m", 0.0, 1e3, low_open=False)
+        self.start_payout = check_number("start_payout", start_payout, 0.0, 1e3, low_open=False, unit="m")
 
     def check_device(self, device) -> None:
         if not self.start_payout < device.strap_length:

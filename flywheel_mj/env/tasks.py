@@ -27,7 +27,7 @@ from dm_control.utils import rewards
 from dm_env import specs
 
 from ..model import HINGE, USER_TORQUE
-from ..params import Field, ParameterError
+from ..params import ParameterError, check_number
 from .physics import USER_ACTUATORS, FlywheelPhysics
 
 CONTROL_TIMESTEP = 0.01  #: s, default control timestep Δ
@@ -36,7 +36,7 @@ _EPS = 1e-6  # s: physics time accumulates round-off; phase boundaries are read 
 
 
 def _check(name: str, value, unit: str, low: float, high: float, *, low_open=True) -> float:
-    return Field(unit, low, high, low_open, "").check(name, value)
+    return check_number(name, value, low, high, low_open=low_open, unit=unit)
 
 
 def tol(x: float, tolerance: float, margin: float) -> float:

@@ -248,11 +248,11 @@ def _numeric_segments(profile, t_end, dev, rtol, atol):
     return [_NumericSegment(a, c, dev, profile, rtol, atol) for a, c in zip(cuts, cuts[1:])]
 
 
-def _is_number(x) -> bool:
+def is_number(x) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def _check_t_eval(t_eval):
+def check_t_eval(t_eval):
     t = np.asarray(t_eval, dtype=float)
     if t.ndim != 1 or t.size == 0 or not np.all(np.isfinite(t)) or t[0] < 0 or np.any(np.diff(t) <= 0):
         raise ParameterError("t_eval must be a non-empty 1-D array of finite, strictly increasing "
@@ -279,22 +279,22 @@ def solve(device, profile, t_eval, *, input: str = "continuous", dt: float | Non
     if method not in METHODS:
         raise ParameterError(f"method must be one of {', '.join(METHODS)} (got {method!r})")
     for name, val in (("rtol", rtol), ("atol", atol)):
-        if not _is_number(val) or val <= 0:
+        if not is_number(val) or val <= 0:
             raise ParameterError(f"{name} must be a finite number > 0 (got {val!r})")
-    if not _is_number(omega0):
+    if not is_number(omega0):
         raise ParameterError(f"omega0 must be a finite number in rad/s (got {omega0!r})")
     if not (callable(profile) or hasattr(profile, "torque_at")):
         raise ParameterError(f"profile must be callable as profile(t) -> N m, or a drive with "
                              f"torque_at(t, omega) (got {profile!r})")
-    t_eval = _check_t_eval(t_eval)
+    t_eval = check_t_eval(t_eval)
     if input == "held":
-        if not _is_number(dt) or dt <= 0:
+        if not is_number(dt) or dt <= 0:
             raise ParameterError(f"dt must be a number > 0 s for input = held (got {dt!r})")
         return _solve_held(device, profile, t_eval, float(dt), float(omega0))
     return _solve_continuous(device, profile, t_eval, float(omega0), method, rtol, atol)
 
 
-def _profile_values(profile, t, omega=None):
+def profile_values(profile, t, omega=None):
     if hasattr(profile, "torque_at"):
         return np.array(np.broadcast_to(np.asarray(profile.torque_at(t, omega), dtype=float), t.shape))
     return np.array(np.broadcast_to(np.asarray(profile(t), dtype=float), t.shape))
@@ -347,12 +347,12 @@ def _solve_continuous(dev, profile, t_eval, w0, method, rtol, atol):
     if i < n:
         for col, val in zip(cols, y):
             col[i:] = val
-        last_tau = float(segs[-1].tau(t_end)) if segs else float(_profile_values(profile, t_eval[-1:], y[1])[0])
+        last_tau = float(segs[-1].tau(t_end)) if segs else float(profile_values(profile, t_eval[-1:], y[1])[0])
         if tc > 0.0 and y[1] == 0.0 and abs(last_tau) <= tc:
             stuck[i:] = True
         else:
             fric[i:] = -tc * (mode or 0.0)
-    tau = _profile_values(profile, t_eval, cols[1])
+    tau = profile_values(profile, t_eval, cols[1])
     fric[stuck] = -tau[stuck]
     return ReferenceSolution(t_eval.copy(), *cols, stuck, tau, fric, n_events, nfev, used)
 
@@ -366,7 +366,7 @@ def _solve_held(dev, profile, t_eval, dt, w0):
     if hasattr(profile, "torque_at"):
         cols, taus, n_events = _held_closed_loop(dev, profile, int(k_idx[-1]), dt, w0)
     else:
-        taus = _profile_values(profile, np.arange(int(k_idx[-1]) + 1) * dt)
+        taus = profile_values(profile, np.arange(int(k_idx[-1]) + 1) * dt)
         *cols, n_events = zero_order_hold(taus[:-1], dt=dt, inertia=dev.inertia, damping=dev.damping,
                                           friction=dev.friction, omega0=w0)
     th, w, work, diss = (c[k_idx] for c in cols)

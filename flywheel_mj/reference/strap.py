@@ -49,7 +49,7 @@ from scipy.optimize import brentq
 
 from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forcing_pieces
-from .stickslip import INPUTS, _check_t_eval, _is_number, _profile_values
+from .stickslip import INPUTS, check_t_eval, is_number, profile_values
 
 _MAX_PHASES = 1_000_000          # Zeno guard (e.g. a wheel chattering about θ_end)
 _MAX_ZERO_PHASES = 16            # consecutive zero-length phases before giving up
@@ -486,11 +486,11 @@ def solve_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
     if input not in INPUTS:
         raise ParameterError(f"input must be one of {', '.join(INPUTS)} (got {input!r})")
     for name, val in (("rtol", rtol), ("atol", atol)):
-        if not _is_number(val) or val <= 0:
+        if not is_number(val) or val <= 0:
             raise ParameterError(f"{name} must be a finite number > 0 (got {val!r})")
     for name, val, unit in (("x0", x0, "m"), ("v0", v0, "m/s"), ("theta0", theta0, "rad"),
                             ("omega0", omega0, "rad/s")):
-        if not _is_number(val):
+        if not is_number(val):
             raise ParameterError(f"{name} must be a finite number in {unit} (got {val!r})")
     if strap_length is None:
         strap_length = device.strap_length
@@ -499,12 +499,12 @@ def solve_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
         raise ParameterError(f"strap_length must be a number > 0 m or inf (got {strap_length!r})")
     if not callable(profile):
         raise ParameterError(f"profile must be callable as profile(t) -> N (got {profile!r})")
-    t_eval = _check_t_eval(t_eval)
+    t_eval = check_t_eval(t_eval)
     P = _Strap(device, strap_length)
     y0 = (float(x0), float(v0), float(theta0), float(omega0), 0.0, 0.0, 0.0)
     t_end = float(t_eval[-1])
     if input == "held":
-        if not _is_number(dt) or dt <= 0:
+        if not is_number(dt) or dt <= 0:
             raise ParameterError(f"dt must be a number > 0 s for input = held (got {dt!r})")
         dt = float(dt)
         k_idx = np.rint(t_eval / dt)
@@ -512,15 +512,15 @@ def solve_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
             raise ParameterError(f"t_eval must lie on the grid k*dt for input = held (dt = {dt:g} s)")
         k_idx = k_idx.astype(np.int64)
         n_steps = int(k_idx[-1])
-        held = _profile_values(profile, np.arange(n_steps + 1) * dt)
+        held = profile_values(profile, np.arange(n_steps + 1) * dt)
         t_out = k_idx * dt
         segments = _held_segments(held[:-1], dt) if n_steps else [(0.0, 0.0, lambda t: float(held[0]))]
         force = held[k_idx]
     else:
         t_out = t_eval
         segments = _continuous_segments(profile, t_end) if t_end > 0 else [
-            (0.0, 0.0, lambda t: float(_profile_values(profile, np.zeros(1))[0]))]
-        force = _profile_values(profile, t_eval)
+            (0.0, 0.0, lambda t: float(profile_values(profile, np.zeros(1))[0]))]
+        force = profile_values(profile, t_eval)
     out, events, nfev, n_phases = _integrate(P, segments, t_out, y0, rtol, atol)
     p0 = P.L - P.r * abs(theta0 - P.th_end) if P.finite else P.r * theta0
     u0 = 0.5 * P.k * max(x0 - p0, 0.0) ** 2

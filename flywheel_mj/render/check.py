@@ -219,11 +219,11 @@ def check_video(path, traj, *, tolerance_deg: float = 2.0, camera: str | None = 
     Raises:
       ParameterError: unreadable video, unknown camera, or a camera not seeing the wheel.
     """
-    from .frames import _model_for
+    from .frames import model_for
     from .video import frame_rate, iter_video, probe_video
     if not (isinstance(tolerance_deg, (int, float)) and tolerance_deg > 0):
         raise ParameterError(f"tolerance_deg must be a number > 0 (got {tolerance_deg!r})")
-    model = _model_for(traj, model)
+    model = model_for(traj, model)
     info = probe_video(path)
     plane = MarkerPlane(model, traj, camera=camera, width=info.width, height=info.height)
     measured = np.array([plane.angle(frame) for frame in iter_video(path, info)])

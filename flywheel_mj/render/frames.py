@@ -158,7 +158,7 @@ class Poser:
         return self.data
 
 
-def _model_for(traj, model):
+def model_for(traj, model):
     if model is not None:
         return model
     from ..model import compile_model
@@ -178,7 +178,7 @@ def iter_frames(traj, *, camera: str | None = "front", width: int = 640, height:
       ParameterError: unknown camera, size beyond the offscreen buffer, fps ≤ 0.
       RenderUnavailable: no OpenGL backend works.
     """
-    model = _model_for(traj, model)
+    model = model_for(traj, model)
     cam = camera_argument(model, camera)
     width, height = check_size(model, width, height)
     times = frame_times(traj, fps)

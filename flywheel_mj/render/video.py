@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import VideoError
 from ..params import ParameterError
-from .frames import check_fps, check_size, frame_times, iter_frames, _model_for
+from .frames import check_fps, check_size, frame_times, iter_frames, model_for
 
 FORMATS = {".mp4": "mp4", ".gif": "gif"}
 CODECS = {"mp4": "h264", "gif": "gif"}
@@ -191,7 +191,7 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
     """
     path = Path(path)
     fmt = video_format(path, fmt)
-    model = _model_for(traj, model)
+    model = model_for(traj, model)
     width, height = check_size(model, width, height)
     check_fps(fps)
     if fmt == "mp4" and (width % 2 or height % 2):

@@ -240,7 +240,7 @@ def _noise_draws(noises, t_end: float):
     for i, p in enumerate(noises):
         if p is not None and (p.white > 0 or p.low > 0):
             # Noisy's own draws (same seed, same numbers): the noise is the profile's.
-            draws[:, i], freqs[i], phases[i] = p._draws(t_end)
+            draws[:, i], freqs[i], phases[i] = p.draws(t_end)
     white = _column([0.0 if p is None else p.white for p in noises])
     low = _column([0.0 if p is None else p.low for p in noises])
     return white, low, draws, rate, freqs, phases

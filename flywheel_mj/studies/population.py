@@ -34,7 +34,7 @@ import numpy as np
 
 from ..config import build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
-from ..params import ParameterError, check_input_range
+from ..params import ParameterError, check_input_range, check_number
 from .fast import (BLOCK, REP_METRICS, SESSION_METRICS, BatchMetrics, InputBatch,
                    drive_torque, metric_row, run_fast)
 from .parallel import Summary, ordered_map
@@ -54,12 +54,6 @@ DEFAULT_TABLE = {
     "rest": {"dist": "normal", "mean": 0.5, "std": 0.1, "min": 0.2, "max": 0.7},
     "noise_std": {"dist": "lognormal", "median": 0.03, "sigma": 0.5, "max": 0.2},
 }
-
-
-def _number(where: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ParameterError(f"{where} must be a finite number (got {value!r})")
-    return float(value)
 
 
 @dataclass(frozen=True)
@@ -85,9 +79,9 @@ class Distribution:
         if extra or any(n not in spec for n in names):
             raise ParameterError(f"{where}: dist = {kind} takes {', '.join(names)} (and min, max)"
                                  + (f"; unknown {', '.join(sorted(extra))}" if extra else ""))
-        params = tuple(_number(f"{where}.{n}", spec[n]) for n in names)
-        low = _number(f"{where}.min", spec["min"]) if "min" in spec else -math.inf
-        high = _number(f"{where}.max", spec["max"]) if "max" in spec else math.inf
+        params = tuple(check_number(f"{where}.{n}", spec[n]) for n in names)
+        low = check_number(f"{where}.min", spec["min"]) if "min" in spec else -math.inf
+        high = check_number(f"{where}.max", spec["max"]) if "max" in spec else math.inf
         bad = {"uniform": params[0] >= params[-1], "normal": params[-1] < 0,
                "lognormal": params[0] <= 0 or params[-1] < 0}.get(kind, False)
         if bad:
