@@ -112,6 +112,12 @@ def test_render_writes_a_gif_next_to_the_run(tmp_path):
     assert main(argv) == 0
     assert sorted(p.name for p in out.iterdir()) == [
         "summary.json", "trajectory.csv", "workout.gif", "workout.png"]
+    # 1 s at 10 fps from t = 0: 11 frames of 320×240, and the wheel angle in them checked
+    from flywheel_mj.render import read_video
+    frames, fps = read_video(out / "workout.gif")
+    assert frames.shape == (11, 240, 320, 3) and fps == pytest.approx(10.0)
+    check = json.loads((out / "summary.json").read_text())["video_check"]
+    assert check["passed"] and check["max_error_deg"] < 2.0
 
 
 @pytest.mark.parametrize("extra,needle", [

@@ -102,11 +102,16 @@ def test_every_scene_steps_without_warning():
 
 
 def test_loads_in_dm_control_mjcf():
+    """dm_control.mjcf parses the scene, plugins included, and its physics is the device:
+    a pull on the handle tensions the strap (the plugin's sensor) and turns the wheel."""
     from dm_control import mjcf
     root = mjcf.from_path(str(scene_path()))
     physics = mjcf.Physics.from_mjcf_model(root)
-    physics.step()
-    assert physics.named.data.qpos["hinge"].shape == (1,)
+    physics.named.data.ctrl["user_force"] = 30.0
+    for _ in range(200):
+        physics.step()
+    assert physics.named.data.sensordata["strap_tension"][0] > 1.0
+    assert physics.named.data.qvel["hinge"][0] > 0.1 and physics.named.data.qpos["handle_slide"][0] > 0.0
     assert {c.name for c in root.find_all("camera")} >= {"front", "perspective"}
 
 

@@ -1,9 +1,8 @@
 """The notebook runs headless from top to bottom without an error (nbclient + ipykernel)."""
 
-# flywheel_mj first: it sets MUJOCO_GL (kept if set; else egl, then osmesa, whichever loads)
-# before mujoco is imported here, and the kernel inherits it.
-import flywheel_mj  # noqa: F401  isort: skip
-
+# The GL backend is chosen by conftest.py before anything imports mujoco; the kernel
+# inherits MUJOCO_GL from this process, and the notebook also chooses it itself.
+import re
 from pathlib import Path
 
 import pytest
@@ -45,3 +44,12 @@ def test_notebook_executes_headless_without_error():
     assert "application/vnd.jupyter.widget-view+json" in kinds  # the sliders
     html = " ".join(o["data"]["text/html"] for o in outputs if "text/html" in o.get("data", {}))
     assert "<table>" in html and "<video" in html     # the per-rep table and the clip
+    # the numbers it prints are the package's own run of the same workout (to their digits)
+    text = " ".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    found = re.search(r"final ω = (\S+) rad/s, total work (\S+) J", text)
+    assert found, text
+    from flywheel_mj import Device, Simulation, make_profile, session_metrics, simulate
+    traj = simulate(Device(), make_profile("sine", amplitude=1.8, rep_duration=2.0, reps=3, rest=0.5),
+                    Simulation(t_end=3 * 2.5))
+    assert float(found.group(1)) == pytest.approx(traj.omega[-1], abs=5e-4)
+    assert float(found.group(2)) == pytest.approx(session_metrics(traj).work, abs=5e-3)

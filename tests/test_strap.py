@@ -126,10 +126,22 @@ def test_zero_force_at_rest_stays_at_rest():
 
 
 def test_strap_columns_in_the_csv(tmp_path):
+    """The strap's columns are there, read back exactly (repr of every double), and say
+    the kinematics: s = x − p(θ) (p = r·θ before the turnaround), P = F_user·v_handle,
+    P_wheel = tau_user·omega, and the tension is what the strap's sensor reported."""
     traj = simulate(STRAP, PULLS, Simulation(t_end=0.5))
-    header = traj.to_csv().splitlines()[0].split(",")
-    for name in ("x_handle", "v_handle", "strap_stretch", "strap_tension", "F_user"):
-        assert name in header
+    traj.to_csv(tmp_path / "t.csv")
+    data = np.genfromtxt(tmp_path / "t.csv", delimiter=",", names=True)
+    for name in ("x_handle", "v_handle", "strap_stretch", "strap_tension", "F_user", "P_wheel"):
+        assert name in data.dtype.names
+    np.testing.assert_array_equal(data["strap_tension"], traj.tension)
+    assert traj.theta.max() < STRAP.turnaround_angle  # before the turnaround: p = r·θ
+    eps = np.finfo(float).eps
+    np.testing.assert_allclose(data["strap_stretch"], data["x_handle"] - STRAP.pulley_radius * data["theta"],
+                               rtol=0, atol=8 * eps * STRAP.strap_length)
+    np.testing.assert_array_equal(data["P"], data["F_user"] * data["v_handle"])
+    np.testing.assert_array_equal(data["P_wheel"], data["tau_user"] * data["omega"])
+    assert data["strap_tension"].max() > 1.0
 
 
 @pytest.mark.parametrize("kwargs,needle", [({"strap_stiffness": -1.0}, "strap_stiffness"),
