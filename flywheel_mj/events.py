@@ -165,9 +165,7 @@ class EventStepper:
         """From the state at t_k in `data` to t_{k+1}, every event inside located."""
         m, h = self.model, self.h
         t_start = data.time
-        start = np.empty(self.lay.nstate)
-        mujoco.mj_getState(m, data, start, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        data.qacc_warmstart[:] = 0.0
+        data.qacc_warmstart[:] = 0.0  # the same start for the plain loop and the rollout path
         held_torque = self._held_torque(data, k)
         offset, records = 0.0, []
         for _ in range(MAX_EVENTS_PER_STEP + 1):
