@@ -57,8 +57,6 @@ LAST_INPUT = 2 + 1  # flywheel.input: the applied force
 LAST_STRAP = 2 + 3  # flywheel.strap: the tension, the torque on the wheel, k·s + c·ṡ
 
 
-
-
 @dataclass(frozen=True)
 class Layout:
     """Addresses of the model's named elements (read by name, never hard-coded)."""
@@ -163,10 +161,11 @@ def quadratic_coefficients(stages: np.ndarray, h: float) -> tuple[np.ndarray, np
 
 
 def control_matrix(model: mujoco.MjModel, actuator: int, starts: np.ndarray,
-                   stages: np.ndarray | None, sim: Simulation, *, omega_max: float = 0.0) -> np.ndarray:
+                   stages: np.ndarray | None, sim: Simulation, *, omega_max: float = 0.0,
+                   layout: "Layout | None" = None) -> np.ndarray:
     """The per-step control vectors of a run, (N, nu + nuserdata) for `CONTROL_SPEC`:
     ctrl[actuator] = u(t_k), and the actuator's userdata slots (a, b, v_max, hold)."""
-    lay = Layout.of(model)
+    lay = Layout.of(model) if layout is None else layout
     n = len(starts)
     controls = np.zeros((n, model.nu + model.nuserdata))
     controls[:, actuator] = starts
@@ -241,9 +240,7 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
         ctrl[:] = controls[min(k + 1, n - 1), :nu]
         userdata[:] = controls[min(k + 1, n - 1), nu:]
         mujoco.mj_forward(model, data)
-        pair = stepper.samples(states[k:k + 2], np.stack([sensors[k], data.sensordata]))
-        if stepper.detect({key: v[0] for key, v in pair.items()},
-                          {key: v[1] for key, v in pair.items()}):
+        if stepper.straddles(states[k:k + 2], np.stack([sensors[k], data.sensordata])):
             mujoco.mj_setState(model, data, states[k], STATE_SPEC)
             stepper.step(data, k)
             get(model, data, states[k + 1], STATE_SPEC)
@@ -349,7 +346,7 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     check_input_range(starts if stages is None else stages, *model.actuator_ctrlrange[actuator],
                       "N" if strap_mode else "N m")
     controls = control_matrix(model, actuator, starts, stages, sim,
-                              omega_max=drive.omega_max if drive else 0.0)
+                              omega_max=drive.omega_max if drive else 0.0, layout=lay)
     init = initial_state(model, omega0=omega0)
     stepper = None
     if sim.events == "locate":

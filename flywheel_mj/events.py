@@ -131,6 +131,10 @@ class EventStepper:
         """The kinds of event that the one step from sample `a` to `b` straddles."""
         return [kind for kind, hit in self.straddled(a, b).items() if bool(hit)]
 
+    def straddles(self, states: np.ndarray, sensors: np.ndarray) -> bool:
+        """Whether the one step between two states (rows) straddles an event."""
+        return self.first_event(states, sensors) is not None
+
     def first_event(self, states: np.ndarray, sensors: np.ndarray) -> int | None:
         """Index j of the first step (states[j] → states[j + 1]) that straddles an event."""
         samples = self.samples(states, sensors)
@@ -152,13 +156,10 @@ class EventStepper:
                 "tbar": states[:, rec], "gbar": states[:, rec + 2]}
 
     def sample(self, data: mujoco.MjData) -> dict:
-        """ω, θ, k·s + c·ṡ and the wheel's torque (user + strap, N m) of the current state
-        (the last two from its sensors, after an mj_forward)."""
-        rec = self.lay.strap_record - self.lay.state_plugin
-        return {"omega": float(data.qvel[self.dof]), "theta": float(data.qpos[self.qpos]),
-                "g": float(data.sensordata[self.g_adr]) if self.strap else 0.0,
-                "torque": float(data.sensordata[self.torque_adr].sum()),
-                "tbar": float(data.plugin_state[rec]), "gbar": float(data.plugin_state[rec + 2])}
+        """`samples` of the current state (its sensors as the last mj_forward left them)."""
+        mujoco.mj_getState(self.model, data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        one = self.samples(self.state[None], data.sensordata[None])
+        return {key: float(v[0]) for key, v in one.items()}
 
     # -- one grid step ------------------------------------------------------------------
     def step(self, data: mujoco.MjData, k: int) -> None:
@@ -315,16 +316,15 @@ class EventStepper:
 
     # -- sub-steps --------------------------------------------------------------------------
     def _held_torque(self, data, k):
-        """A closed-loop torque held over the grid step (held input): its value from the
-        step's start, as the plugin's factor gives it; None otherwise."""
+        """A closed-loop torque held over the grid step (held input): the force the input
+        plugin applies at the step's start (its law, evaluated once here), which the
+        sub-steps then hold as a plain ctrl; None otherwise."""
         row = self.controls[k]
-        v_max, hold = row[self.slot + 2], row[self.slot + 3]
-        if not (v_max > 0.0 and hold != 0.0):
+        if not (row[self.slot + 2] > 0.0 and row[self.slot + 3] != 0.0):
             return None
-        u = row[self.actuator]
-        factor = 1.0 - float(data.qvel[self.dof]) / v_max
-        factor = factor if factor > 0.0 else 0.0
-        return u * factor if u > 0.0 else u
+        self._set_input(data, k, 0.0, None)
+        mujoco.mj_forward(self.model, data)
+        return float(data.actuator_force[self.model.actuator_outadr[self.actuator]])
 
     def _set_input(self, data, k, offset, held_torque, length=None, exact=True):
         """ctrl and userdata of grid step k for a sub-step from `offset` (s into the step)
@@ -356,7 +356,7 @@ class EventStepper:
         coincide: its start, and its end as a left limit)."""
         t0 = k * self.h + offset
         if length is None:
-            return [float(np.asarray(self.profile(np.array([t0])))[0]) if offset else self.stages[k, 0]]
+            return [float(np.asarray(self.profile(np.array([t0])))[0])]
         u = np.asarray(self.profile(np.array([t0, t0 + 0.5 * length, t0 + length])), dtype=float)
         if offset == 0.0:
             u[0] = self.stages[k, 0]

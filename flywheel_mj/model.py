@@ -80,7 +80,7 @@ def build_spec(device: Device = Device()) -> mujoco.MjSpec:
     couples the handle to the pulley.
     """
     from . import plugin
-    plugin.ensure_loaded()
+    plugin.load()
     spec = mujoco.MjSpec.from_file(str(scene_path()))
 
     hinge = spec.joint(HINGE)

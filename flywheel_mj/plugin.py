@@ -73,11 +73,6 @@ def load() -> ctypes.CDLL:
     return lib
 
 
-def ensure_loaded() -> None:
-    """Load the plugins (normally done already by ``import mujoco``'s entry points)."""
-    load()
-
-
 def _version(code: int) -> str:
     return f"{code // 1000000}.{code // 1000 % 1000}.{code % 1000}"
 
