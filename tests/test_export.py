@@ -72,6 +72,11 @@ def test_exported_model_reproduces_simulate_bit_for_bit(tmp_path, case, assignme
     assert set(diffs) == expected
     assert all(v == 0.0 for v in diffs.values()), (case, diffs)
     assert np.max(np.abs(data[:, 2])) > 1.0  # the wheel moved (ω column, rad/s)
+    if mode == "strap":  # through ≥ 3 turnarounds: θ crosses θ_end = L/r (columns t, theta, ...)
+        side = np.sign(data[:, 1] - Device().turnaround_angle)
+        assert np.count_nonzero(side[1:] != side[:-1]) >= 3, case
+        tension = np.genfromtxt(tmp_path / "run" / "trajectory.csv", delimiter=",", names=True)["strap_tension"]
+        assert np.any(tension == 0.0) and np.any(tension > 10.0)  # slack and taut phases
 
 
 def test_export_refuses_nothing_it_cannot_write_exactly():
