@@ -8,13 +8,16 @@ them with the engine; it is the package's ``mujoco.plugins`` entry point, which 
 mujoco`` calls, so any process where flywheel-mj is installed (the viewer, dm_control,
 ``mujoco.rollout``, a plain ``mj_step`` loop) compiles the device's MJCF.
 
-This module must not import mujoco: the entry point runs while mujoco is being imported.
+This module does not import mujoco at import time: the entry point runs while mujoco is
+being imported. Called on its own, `load` imports mujoco first, since the library links
+against the engine's shared library that ``import mujoco`` loads.
 """
 
 from __future__ import annotations
 
 import ctypes
 import importlib.machinery
+import sys
 from pathlib import Path
 from .errors import PluginUnavailable
 
@@ -27,8 +30,6 @@ STRAP_ATTRIBUTES = ("hinge", "slide", "radius", "length", "stiffness", "damping"
 INPUT_ATTRIBUTES = ("userdata",)
 
 _handle: ctypes.CDLL | None = None
-
-
 
 
 def library_path() -> Path:
@@ -63,6 +64,10 @@ def load() -> ctypes.CDLL:
     global _handle
     if _handle is not None:
         return _handle
+    if "mujoco" not in sys.modules:
+        import mujoco  # noqa: F401 - loads libmujoco; its entry point calls load() again
+        if _handle is not None:
+            return _handle
     lib = ctypes.CDLL(str(library_path()))
     if not lib.flywheel_mj_plugin_registered():
         built = int(lib.flywheel_mj_plugin_abi())

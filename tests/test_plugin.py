@@ -236,6 +236,17 @@ def test_import_mujoco_registers_the_plugins_in_a_fresh_process(tmp_path):
     assert out == ["True", "True", "None"]
 
 
+def test_load_on_its_own_imports_mujoco_first(tmp_path):
+    """`flywheel_mj.plugin.load()` in a process that has not imported mujoco: the library
+    links against libmujoco, which only ``import mujoco`` puts in the process."""
+    code = ("import sys, flywheel_mj.plugin as p\n"
+            "lib = p.load()\n"
+            "print('mujoco' in sys.modules, lib.flywheel_mj_plugin_registered(), p.load() is lib)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=tmp_path).stdout.split()
+    assert out == ["True", "1", "True"]
+
+
 def test_the_plugin_checks_the_engine_version():
     from flywheel_mj import plugin
     lib = plugin.load()
