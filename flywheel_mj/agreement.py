@@ -7,6 +7,7 @@ reference over the run (max-norm), so that they stay meaningful where ω crosses
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,7 +64,9 @@ def reference_for(traj: Trajectory, profile, *, omega0: float | None = None):
                            omega0=omega0, x0=float(traj.x[0]), v0=float(traj.v[0]))
     # One-stage integrators see τ(t_k) only; with input = continuous their reference
     # is still the continuous ODE, against which they are first order.
-    return solve(traj.device, profile, traj.t, input=traj.sim.input, dt=traj.sim.dt, omega0=omega0)
+    ref = solve(traj.device, profile, traj.t, input=traj.sim.input, dt=traj.sim.dt, omega0=omega0)
+    theta0 = float(traj.theta[0])
+    return dataclasses.replace(ref, theta=ref.theta + theta0) if theta0 else ref
 
 
 def agreement(traj: Trajectory, profile) -> Agreement:

@@ -110,6 +110,9 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
                     "ambiguous": result.ambiguous}
         write_json(stage / "summary.json", summary)
     echo(rep_table(metrics))
+    if config.device.drag:
+        echo(f"drag k = {config.device.drag:.6g} N m s² (drag factor k·1e6 = "
+             f"{config.device.drag_factor:.4g})")
     echo(agree.summary())
     if result is not None:
         echo(result.summary())

@@ -2,13 +2,14 @@
 
 Tables and keys (SI units)::
 
-    [device]      inertia, damping, friction, pulley_radius, handle_mass,
+    [device]      inertia, damping, friction, drag, pulley_radius, handle_mass,
                   strap_stiffness, strap_damping, strap_length, mode (rigid | strap),
                   strap_model (tension | linear)
     [workout]     profile (sine | constant | trapezoid), amplitude (N m; in strap mode a
                   handle force in N, default 1.8 N m / pulley_radius), rep_duration,
                   rep_starts (a list) or reps + rest, rise, fall (trapezoid only)
-    [simulation]  dt, t_end, integrator (euler | implicitfast | rk4 | discrete),
+    [simulation]  dt, t_end, omega0, theta0 (the wheel's initial state),
+                  integrator (euler | implicitfast | rk4 | discrete),
                   input (continuous | held), events (locate | off)
 
 A ``--set`` key may be bare (``inertia=0.2``) or qualified (``device.inertia=0.2``);

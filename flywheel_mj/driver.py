@@ -311,7 +311,7 @@ def _check_finite(states: np.ndarray, sim: Simulation) -> None:
 
 
 def simulate(device: Device = Device(), profile: PulseTrain | None = None,
-             sim: Simulation = Simulation(), *, fast: bool = True, omega0: float = 0.0,
+             sim: Simulation = Simulation(), *, fast: bool = True,
              model: mujoco.MjModel | None = None) -> Trajectory:
     """Simulate `profile` (default: the seed workout) on `device` in MuJoCo.
 
@@ -320,10 +320,10 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
       profile: the user input u(t), callable on arrays: torque on the axle in N m (rigid
         mode) or force on the handle in N (strap mode); or a force-velocity drive
         (`flywheel_mj.effort.ForceVelocity`, rigid mode).
-      sim: dt, duration, integrator and input mode.
+      sim: dt, duration, integrator, input mode and the wheel's initial state
+        (``sim.omega0`` rad/s, ``sim.theta0`` rad).
       fast: run `mujoco.rollout` (default) rather than the plain `mj_step` loop; both
         give the same numbers bit for bit.
-      omega0: initial angular velocity of the wheel, rad/s.
       model: a compiled model of `device` to reuse (its timestep and integrator are
         overwritten); by default a cached compile.
 
@@ -335,6 +335,9 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     """
     profile = seed_workout() if profile is None else profile
     strap_mode = device.mode == "strap"
+    if strap_mode and sim.theta0 != 0.0:
+        raise ParameterError("theta0 must be 0 in the strap mode (the strap starts wound at its "
+                             f"home pose; got {sim.theta0:g} rad)")
     model = compile_model(device) if model is None else model
     configure(model, sim)
     lay = Layout.of(model)
@@ -347,7 +350,7 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
                       "N" if strap_mode else "N m")
     controls = control_matrix(model, actuator, starts, stages, sim,
                               omega_max=drive.omega_max if drive else 0.0, layout=lay)
-    init = initial_state(model, omega0=omega0)
+    init = initial_state(model, omega0=sim.omega0, theta0=sim.theta0)
     stepper = None
     if sim.events == "locate":
         from .events import EventStepper

@@ -3,7 +3,8 @@
 Per rep (the profile's window [start, end) plus nothing after it):
 peak and mean user power (W), energy delivered (J, the work by the user over the
 window), peak ω (rad/s), impulse ∫τ_user dt (N m s), and the time of peak power.
-Per session: totals and the work-energy balance W = ΔK + D.
+Per session: totals, the work-energy balance W = ΔK + D, and the axle's losses split by
+law (viscous, quadratic drag, Coulomb) with the drag's share.
 """
 
 from __future__ import annotations
@@ -70,6 +71,12 @@ class SessionMetrics:
     final_omega: float        #: rad/s
     impulse: float            #: N m s
     reps: tuple[RepMetrics, ...]
+    #: J, the axle's losses by law, each measured on its own (`Trajectory.axle_losses`)
+    dissipated_viscous: float = 0.0
+    dissipated_drag: float = 0.0
+    dissipated_coulomb: float = 0.0
+    #: the quadratic drag's share of the axle's losses (0..1; 0 with no losses)
+    drag_share: float = 0.0
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -139,12 +146,16 @@ def session_metrics(traj: Trajectory) -> SessionMetrics:
     """Session totals and per-rep metrics of `traj`."""
     duration = float(traj.t[-1] - traj.t[0])
     work = float(traj.work[-1])
+    losses = traj.axle_losses()
+    total = sum(losses.values())
     return SessionMetrics(
         duration=duration, work=work, dissipated=float(traj.dissipated[-1]),
         delta_kinetic=float(traj.K[-1] - traj.K[0]), balance_residual=traj.balance_residual(),
         peak_power=float(np.max(traj.P)), mean_power=work / duration if duration > 0 else 0.0,
         peak_omega=float(np.max(np.abs(traj.omega))), final_omega=float(traj.omega[-1]),
-        impulse=_trapz(traj.tau_user, traj.t), reps=rep_metrics(traj))
+        impulse=_trapz(traj.tau_user, traj.t), reps=rep_metrics(traj),
+        dissipated_viscous=losses["viscous"], dissipated_drag=losses["drag"],
+        dissipated_coulomb=losses["coulomb"], drag_share=losses["drag"] / total if total > 0 else 0.0)
 
 
 def rep_table(metrics: SessionMetrics) -> str:
@@ -168,4 +179,8 @@ def rep_table(metrics: SessionMetrics) -> str:
         lines.append(line)
     lines.append(f"session: work {metrics.work:.4f} J, dissipated {metrics.dissipated:.4f} J, "
                  f"ΔK {metrics.delta_kinetic:.4f} J, balance residual {metrics.balance_residual:.2e} J")
+    if metrics.dissipated_drag > 0:
+        lines.append(f"axle losses: viscous {metrics.dissipated_viscous:.4f} J, drag "
+                     f"{metrics.dissipated_drag:.4f} J ({metrics.drag_share:.1%}), Coulomb "
+                     f"{metrics.dissipated_coulomb:.4f} J")
     return "\n".join(lines)

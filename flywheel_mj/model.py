@@ -85,7 +85,7 @@ def build_spec(device: Device = Device()) -> mujoco.MjSpec:
 
     hinge = spec.joint(HINGE)
     hinge.damping[0] = device.damping
-    hinge.damping[1] = 0.0  # drag k·ω|ω| (N m s²): none in this device
+    hinge.damping[1] = device.drag  # quadratic drag k (N m s²): passive −k·ω|ω|
     hinge.frictionloss = device.friction
 
     wheel = spec.body("wheel")

@@ -106,13 +106,16 @@ class Device:
     ``mode`` = "rigid" (default) or "strap"; ``strap_model`` = "tension" or "linear".
 
     Defaults are the seed device: I = 0.18 kg m² (a 9 kg solid disk of radius
-    0.2 m, ½MR²), b = 0.03 N m s, τ_c = 0.02 N m, r = 0.12 m.
+    0.2 m, ½MR²), b = 0.03 N m s, τ_c = 0.02 N m, r = 0.12 m, and no quadratic drag
+    (k = 0; the axle's loss torque is b·ω + k·ω|ω| + τ_c·sign ω).
     """
 
     inertia: float = _param(0.18, "kg m^2", 0.0, 1e3,
                             "moment of inertia of wheel + pulley about the axle", low_open=True)
     damping: float = _param(0.03, "N m s", 0.0, 1e3, "viscous damping b of the axle")
     friction: float = _param(0.02, "N m", 0.0, 1e3, "Coulomb friction torque tau_c of the axle")
+    drag: float = _param(0.0, "N m s^2", 0.0, 1e3,
+                         "quadratic (air or eddy-current) drag k of the axle: tau = -k w|w|")
     pulley_radius: float = _param(0.12, "m", 0.0, 1.0,
                                   "radius r of the drum the strap winds on", low_open=True)
     handle_mass: float = _param(0.2, "kg", 0.0, 100.0, "mass of the handle", low_open=True)
@@ -131,6 +134,11 @@ class Device:
         if self.strap_model not in STRAP_MODELS:
             raise ParameterError(
                 f"strap_model must be one of {', '.join(STRAP_MODELS)} (got {self.strap_model!r})")
+
+    @property
+    def drag_factor(self) -> float:
+        """k·1e6: the "drag factor" rowing monitors display for the drag k (N m s²)."""
+        return self.drag * 1e6
 
     @property
     def turnaround_angle(self) -> float:
@@ -152,6 +160,8 @@ EVENT_MODES = ("locate", "off")
 class Simulation:
     """How to simulate: time step, duration, integrator and input mode.
 
+    omega0, theta0: the wheel's state at t = 0 (rad/s, rad). The strap mode starts from its
+    home pose with the handle at rest, so there theta0 must be 0.
     input = "continuous": the integrator sees τ_user at its own stage times.
     input = "held": τ_user(t_k) is held constant over each step (zero-order hold).
     events = "locate": a step with an event inside it (the wheel stopping or breaking
@@ -161,6 +171,9 @@ class Simulation:
 
     dt: float = _param(1e-3, "s", 0.0, 0.1, "time step", low_open=True)
     t_end: float = _param(8.0, "s", 0.0, 1e5, "duration", low_open=True)
+    omega0: float = _param(0.0, "rad/s", -1e4, 1e4, "initial wheel speed (e.g. to replay a "
+                           "spin-down)")
+    theta0: float = _param(0.0, "rad", -1e9, 1e9, "initial wheel angle (rigid mode)")
     integrator: str = "rk4"
     input: str = "continuous"
     events: str = "locate"

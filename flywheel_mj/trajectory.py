@@ -112,6 +112,17 @@ class Trajectory:
         """|W − ΔK − D| at the end, J."""
         return float(abs(self.work[-1] - (self.K[-1] - self.K[0]) - self.dissipated[-1]))
 
+    def axle_losses(self) -> dict[str, float]:
+        """The axle's dissipation by law, each term measured on its own from the samples, J:
+        ``viscous`` ∫bω² dt and ``drag`` ∫k|ω|³ dt by the trapezoid rule (error O(h²)),
+        ``coulomb`` τ_c·Σ|Δθ| (exact while the wheel does not reverse inside a step). Their
+        sum differs from the axle's total, which the integrator fixes, by the quadrature
+        error only."""
+        d, h, w = self.device, self.dt, np.abs(self.omega)
+        return {"viscous": float(d.damping * np.sum(0.5 * h * (w[1:] ** 2 + w[:-1] ** 2))),
+                "drag": float(d.drag * np.sum(0.5 * h * (w[1:] ** 3 + w[:-1] ** 3))),
+                "coulomb": float(d.friction * np.sum(np.abs(np.diff(self.theta))))}
+
     def columns(self) -> dict[str, np.ndarray]:
         """The CSV columns, name → (N + 1,) array; names carry no units (see `UNITS`)."""
         return {

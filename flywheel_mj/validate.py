@@ -30,6 +30,9 @@ LOSSLESS = Device(damping=0.0, friction=0.0)
 VISCOUS = Device(friction=0.0)
 COULOMB = Device(damping=0.0, friction=0.2)
 STICKY = Device(damping=0.03, friction=0.1)
+#: Quadratic drag k = 1e-3 N m s² (drag factor 1000, an air rower's range is ~80-220 on
+#: its own inertia of ~0.1 kg m²): at ω0 = 60 rad/s drag is 3.6 N m, twice the seed's pull.
+DRAG = Device(damping=0.0, friction=0.0, drag=1e-3)
 
 #: dt of every row, s.
 DT = 1e-3
@@ -71,6 +74,16 @@ SCENARIOS = (
     Scenario("force-velocity", SEED, ForceVelocity(seed_workout(), 25.0), reference="stick-slip ODE",
              smooth=False),
     Scenario("force-velocity, viscous", VISCOUS, ForceVelocity(seed_workout(), 25.0)),
+    Scenario("drag coast-down", DRAG, zero_profile(), omega0=60.0),
+    Scenario("drag + viscous coast-down", DRAG.replace(damping=0.03), zero_profile(), omega0=60.0),
+    # stops at 6.18 s (the tangent form: drag and Coulomb, no damping)
+    Scenario("drag + Coulomb coast-down", DRAG.replace(friction=1.0), zero_profile(), omega0=60.0,
+             smooth=False),
+    # stops at 10.07 s (the Bernoulli form with a stop: b² > 4kτ_c)
+    Scenario("drag + b + τ_c coast-down", DRAG.replace(damping=0.03, friction=0.2), zero_profile(),
+             t_end=12.0, omega0=60.0, smooth=False),
+    Scenario("drag, seed workout", SEED.replace(drag=1e-3), seed_workout(),
+             reference="stick-slip ODE", smooth=False),
     Scenario("stick-slip", STICKY, PulseTrain(SinePulse(0.3, 2.0), (0.0, 4.5, 9.0)), t_end=12.0,
              reference="stick-slip ODE", smooth=False),
     Scenario("strap, linear", STRAP.replace(strap_model="linear", strap_length=100.0, damping=0.0,
@@ -175,9 +188,10 @@ class Row:
 
 
 def _error(scn: Scenario, integrator: str, input_mode: str, dt: float, events: str = "locate") -> tuple:
-    sim = Simulation(dt=dt, t_end=scn.t_end, integrator=integrator, input=input_mode, events=events)
+    sim = Simulation(dt=dt, t_end=scn.t_end, integrator=integrator, input=input_mode, events=events,
+                     omega0=scn.omega0)
     model = compile_model(scn.device)
-    traj = simulate(scn.device, scn.profile, sim, omega0=scn.omega0, model=model)
+    traj = simulate(scn.device, scn.profile, sim, model=model)
     return traj, compare(traj, _reference(scn, input_mode, dt, len(traj.t)))
 
 
@@ -203,7 +217,7 @@ def checks_for(scn: Scenario, row: Row) -> list[Check]:
     rk4 = row.integrator == "rk4"
     if d.mode == "strap":
         return out + _strap_checks(scn, row, rk4)
-    lossless = d.damping == 0.0 and d.friction == 0.0
+    lossless = d.damping == 0.0 and d.friction == 0.0 and d.drag == 0.0
     # Work balance W = ΔK + D: closes by construction of the estimators; 1e-9·∫|P|dt
     # is far above the round-off of 8000 sums (~1e-13 J) and far below any physics.
     scale = max(row.work_scale, 1.0)
@@ -311,7 +325,7 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
     else:
         work_scale = float(np.sum(np.abs(traj.tau_step * traj.omega_mid)) * traj.dt)
     lossless = (scn.device.damping == 0.0 and scn.device.friction == 0.0
-                and scn.device.mode == "rigid")
+                and scn.device.drag == 0.0 and scn.device.mode == "rigid")
     # Lossless: D must vanish, so check W − ΔK directly (W uses only τ̄ and ω).
     residual = (abs(traj.work[-1] - (traj.K[-1] - traj.K[0])) if lossless
                 else traj.balance_residual())

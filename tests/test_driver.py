@@ -98,7 +98,7 @@ def test_lossless_work_equals_kinetic_energy(integrator, input_mode):
 @pytest.mark.parametrize("integrator", INTEGRATORS)
 def test_lossless_zero_torque_keeps_omega_exactly(integrator):
     traj = simulate(Device(damping=0.0, friction=0.0), zero_profile(),
-                    Simulation(integrator=integrator, t_end=2.0), omega0=5.0)
+                    Simulation(integrator=integrator, t_end=2.0, omega0=5.0))
     assert np.all(traj.omega == 5.0)
     np.testing.assert_allclose(traj.theta, 5.0 * traj.t, rtol=1e-12, atol=1e-12)
 

@@ -31,7 +31,7 @@ def test_coulomb_coast_down_stops_at_the_closed_form_time(omega0):
     time (k·h + offset, no accumulated clock), so its error is a few ulps of t; the issue's
     1e-9 s is the bound. After it the wheel is exactly still."""
     device = Device(damping=0.0, friction=0.2)
-    traj = simulate(device, zero_profile(), Simulation(t_end=6.0), omega0=omega0)
+    traj = simulate(device, zero_profile(), Simulation(t_end=6.0, omega0=omega0))
     ((t_stop, kind),) = traj.meta["located_events"]
     assert kind == "stop"
     assert abs(t_stop - device.inertia * omega0 / device.friction) <= 1e-9

@@ -63,7 +63,7 @@ def test_xml_defaults_equal_the_default_strap_device():
 NUMERIC = ("radius", "length", "stiffness", "damping")
 
 
-@pytest.mark.parametrize("device", [Device(), Device(inertia=1e-3, pulley_radius=0.02),
+@pytest.mark.parametrize("device", [Device(), Device(inertia=1e-3, pulley_radius=0.02, drag=1e-4),
                                     Device(inertia=50.0, damping=0.0, friction=0.0, pulley_radius=0.5)])
 def test_spec_applies_every_parameter(device):
     m = compile_model(device)
@@ -75,6 +75,7 @@ def test_spec_applies_every_parameter(device):
     assert full[hinge, hinge] == pytest.approx(device.inertia, rel=1e-12)
     assert full[slide, slide] == pytest.approx(device.handle_mass, rel=1e-12)
     assert m.dof_damping[hinge] == device.damping and m.dof_frictionloss[hinge] == device.friction
+    assert m.dof_dampingpoly[hinge, 0] == device.drag
     # The strap's stretch is x − p(θ), p = L − r·|θ − L/r|: r·θ before the turnaround.
     d.qpos[m.joint("hinge").qposadr[0]] = 2.0
     d.qpos[m.joint("handle_slide").qposadr[0]] = 0.1
@@ -161,9 +162,7 @@ def test_the_wheel_carries_the_plugin_and_the_models_and_runs_installed(tmp_path
 def test_polynomial_joint_damping_is_native_drag():
     """MuJoCo 4.0.1's joint damping="b k" gives the passive torque −(b·ω + k·ω|ω|): the law
     the drag k (N m s²) follows, checked at ω of both signs (to round-off)."""
-    spec = build_spec(Device())
-    spec.joint("hinge").damping[1] = 1e-4
-    m = spec.compile()
+    m = build_spec(Device(drag=1e-4)).compile()
     d = mujoco.MjData(m)
     dof = m.joint("hinge").dofadr[0]
     for omega in (100.0, -37.5, 0.25):

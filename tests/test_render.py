@@ -111,7 +111,7 @@ def test_unwrap_ambiguity_is_reported_not_guessed():
 
 
 def test_fast_spin_video_is_flagged_ambiguous(tmp_path):
-    spin = simulate(profile=zero_profile(), sim=Simulation(t_end=0.4), omega0=150.0)
+    spin = simulate(profile=zero_profile(), sim=Simulation(t_end=0.4, omega0=150.0))
     path = write_video(spin, tmp_path / "spin.mp4", fps=10, progress=False, **SMALL)
     result = check_video(path, spin)
     assert result.ambiguous and "AMBIGUOUS" in result.summary()

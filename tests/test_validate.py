@@ -29,6 +29,20 @@ def test_rk4_continuous_against_closed_forms(report):
         assert row.order == pytest.approx(4.0, abs=0.3)
 
 
+def test_drag_rows_against_the_quadratic_closed_forms(report):
+    """MuJoCo's native polynomial damping against the Riccati closed forms (and, under the
+    seed workout, the DOP853 reference): RK4 within 1e-9 relative in both input modes, with
+    the stops located, and fourth order."""
+    names = [s.name for s in validate.SCENARIOS if s.device.drag > 0]
+    assert len(names) == 5
+    for scenario in names:
+        for row in rows(report, scenario, "rk4"):
+            assert row.max_rel_omega <= 1e-9, (scenario, row.input)
+            assert row.order == pytest.approx(4.0, abs=0.3), (scenario, row.input)
+    stopping = [r for n in names for r in rows(report, n, "rk4") if r.n_stops]
+    assert len(stopping) == 4  # the two coast-downs that stop, in both input modes
+
+
 @pytest.mark.parametrize("integrator", ["euler", "implicitfast", "discrete"])
 def test_one_stage_integrators_are_first_order(report, integrator):
     for scenario in ("seed, viscous only", "lossless", "constant torque", "viscous coast-down"):

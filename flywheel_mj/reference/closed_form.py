@@ -113,13 +113,18 @@ def constant_torque(t, *, inertia: float, damping: float, tau: float,
 
 
 def stop_time(*, inertia: float, damping: float, friction: float, omega0: float,
-              tau: float = 0.0) -> float:
+              tau: float = 0.0, drag: float = 0.0) -> float:
     """Time (s) for a wheel slipping at omega0 (rad/s) under a constant torque tau to stop.
 
     With net = tau − τ_c sign(ω0) opposing the motion: t* = (I/b)·ln(1 + b|ω0|/|net|),
     I|ω0|/|net| when b = 0; inf when it never stops (net does not oppose ω0, e.g.
-    τ_c = 0 and tau = 0: viscous decay never reaches zero); 0 when ω0 = 0.
+    τ_c = 0 and tau = 0: viscous decay never reaches zero); 0 when ω0 = 0. With a
+    quadratic drag k = `drag` > 0 (N m s²), `quadratic_drag.stop_time`.
     """
+    if drag:
+        from . import quadratic_drag
+        return quadratic_drag.stop_time(inertia=inertia, damping=damping, friction=friction,
+                                        drag=drag, omega0=omega0, tau=tau)
     w = abs(float(omega0))
     if w == 0.0:
         return 0.0
@@ -132,14 +137,20 @@ def stop_time(*, inertia: float, damping: float, friction: float, omega0: float,
 
 
 def coastdown(t, *, inertia: float, damping: float, friction: float, omega0: float,
-              theta0: float = 0.0):
+              theta0: float = 0.0, drag: float = 0.0):
     """A free wheel slowing under viscous damping and Coulomb friction, no input.
 
     ω(t) = (ω0 + τ_c/b)·e^{−bt/I} − τ_c/b until it stops at t* = `stop_time`, then
     ω = 0 and θ stays at θ(t*). Negative ω0 by symmetry. Evaluated as
     ω = (τ_c/I)·(t* − t)·φ1(b(t* − t)/I), which stays accurate right up to the stop.
-    t: times in s (≥ 0, any shape); returns (theta, omega), rad and rad/s.
+    t: times in s (≥ 0, any shape); returns (theta, omega), rad and rad/s. With a
+    quadratic drag k = `drag` > 0 (N m s²): the Riccati forms of `quadratic_drag.coastdown`
+    (k alone ω0/(1 + kω0t/I); with τ_c a tangent; with b a Bernoulli form).
     """
+    if drag:
+        from . import quadratic_drag
+        return quadratic_drag.coastdown(t, inertia=inertia, damping=damping, friction=friction,
+                                        drag=drag, omega0=omega0, theta0=theta0)
     t = _times(t)
     sign = 1.0 if omega0 >= 0.0 else -1.0
     w0 = abs(float(omega0))
@@ -275,7 +286,7 @@ def _phi12(z: float):
 
 
 def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction: float,
-                    omega0: float = 0.0):
+                    omega0: float = 0.0, drag: float = 0.0):
     """Exact stick-slip solution for a torque held constant over each step.
 
     tau: held torques τ_k (N m), shape (n,), τ_k acting on [k dt, (k+1) dt); dt in s.
@@ -284,8 +295,11 @@ def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction:
     (|τ_k| ≤ τ_c) or slip back. Returns (theta, omega, work, dissipated, n_events):
     four arrays of shape (n + 1,) at t_k = k dt (rad, rad/s, J, J) and the number of
     stick/slip switches. work = Σ τ_k Δθ exactly; dissipated = work − ΔK step by step
-    (exact, as the ODE holds exactly within each stretch).
+    (exact, as the ODE holds exactly within each stretch). With a quadratic drag k =
+    `drag` > 0 (N m s²) each stretch is the Riccati form of `quadratic_drag.slip`.
     """
+    if drag:
+        return _zero_order_hold_drag(tau, dt, inertia, damping, friction, drag, omega0)
     I, b, tc = inertia, damping, friction
     kr = b / I
     e_full, (p1_full, p2_full) = math.exp(-kr * dt), _phi12(-kr * dt)
@@ -319,6 +333,43 @@ def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction:
                 (p1, p2), e = _phi12(-kr * rem), math.exp(-kr * rem)
             dth = w * rem * p1 + a * rem * rem * p2
             w_new = w * e + a * rem * p1
+            th, work = th + dth, work + tau_k * dth
+            diss += tau_k * dth - 0.5 * I * (w_new * w_new - w * w)
+            w = w_new
+            break
+        TH[j + 1], W[j + 1], WK[j + 1], DS[j + 1] = th, w, work, diss
+    return np.asarray(TH), np.asarray(W), np.asarray(WK), np.asarray(DS), n_events
+
+
+def _zero_order_hold_drag(tau, dt, inertia, damping, friction, drag, omega0):
+    """`zero_order_hold` with drag k > 0: per stretch y = s·ω obeys y' = c − βy − αy²."""
+    from .quadratic_drag import slip, slip_stop
+    I, tc = inertia, friction
+    beta, alpha = damping / I, drag / I
+    th, w, work, diss = 0.0, float(omega0), 0.0, 0.0
+    n = len(tau) + 1
+    TH, W, WK, DS = [0.0] * n, [w] * n, [0.0] * n, [0.0] * n
+    mode, n_events = None, 0
+    for j, tau_k in enumerate(np.asarray(tau, dtype=float).tolist()):
+        rem = dt
+        while True:
+            if w == 0.0 and abs(tau_k) <= tc:
+                n_events += tc > 0.0 and mode not in (None, 0.0)
+                mode = 0.0
+                break                                   # at rest for the rest of the step
+            s = math.copysign(1.0, w if w != 0.0 else tau_k)
+            n_events += tc > 0.0 and mode is not None and mode != s
+            mode = s
+            y0, c = abs(w), (s * tau_k - tc) / I
+            v = float(slip_stop(y0, c, beta, alpha))
+            if 0.0 < v < rem:                           # stops inside the step
+                dth = s * float(slip(v, y0, c, beta, alpha)[0])
+                th, work = th + dth, work + tau_k * dth
+                diss += tau_k * dth + 0.5 * I * w * w
+                w, rem = 0.0, rem - v
+                continue
+            Y, y = (float(v) for v in slip(rem, y0, c, beta, alpha))
+            dth, w_new = s * Y, s * y
             th, work = th + dth, work + tau_k * dth
             diss += tau_k * dth - 0.5 * I * (w_new * w_new - w * w)
             w = w_new

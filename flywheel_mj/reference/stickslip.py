@@ -1,13 +1,16 @@
 """The reference solver: the flywheel ODE with true Coulomb stick-slip.
 
-    I ω' = τ_user(t) − b ω − τ_c sign(ω),   θ' = ω,
+    I ω' = τ_user(t) − b ω − k ω|ω| − τ_c sign(ω),   θ' = ω,
 
 where sign(ω) is replaced by the stick law: once ω reaches 0 with |τ_user| ≤ τ_c the
 wheel sticks (ω = 0 exactly, friction torque −τ_user) until |τ_user| > τ_c, when it
 slips in the direction of τ_user. Time is cut at the profile's breakpoints, then into
 stick and slip phases; a slip phase has a fixed friction sign, so the ODE is linear
 there and is solved in closed form (pulse trains of sine, constant and trapezoid
-pulses) or by DOP853 with a terminal event at ω = 0 (any other profile).
+pulses) or by DOP853 with a terminal event at ω = 0 (any other profile). With a
+quadratic drag k > 0 a slip phase is a Riccati equation: a coast-down (no input) is
+solved in closed form (`quadratic_drag`), held input exactly step by step, and any other
+continuous input by DOP853.
 """
 
 from __future__ import annotations
@@ -95,7 +98,7 @@ class _Segment:
 
     def __init__(self, a, c, dev):
         self.a, self.c = a, c
-        self.I, self.b, self.tc = dev.inertia, dev.damping, dev.friction
+        self.I, self.b, self.tc, self.k = dev.inertia, dev.damping, dev.friction, dev.drag
 
 
 class _ClosedSegment(_Segment):
@@ -211,7 +214,7 @@ class _NumericSegment(_Segment):
         return grid[j], float(np.sign(self.tau(grid[j])))
 
     def slip(self, t0, y0, s, t_out):
-        I, b, fs = self.I, self.b, self.tc * s
+        I, b, k, fs = self.I, self.b, self.k, self.tc * s
         lo, hi, prof = self.lo, self.hi, self.profile
         closed = getattr(prof, "torque_at", None)  # a drive that depends on ω
 
@@ -219,7 +222,8 @@ class _NumericSegment(_Segment):
             w = y[1]
             tc = min(max(t, lo), hi)
             tau = float(closed(tc, w)) if closed is not None else float(prof(tc))
-            return np.array([w, (tau - b * w - fs) / I, tau * w, (b * w + fs) * w])
+            loss = b * w + k * w * abs(w) + fs
+            return np.array([w, (tau - loss) / I, tau * w, loss * w])
 
         events = None
         if s != 0.0:
@@ -303,6 +307,13 @@ def profile_values(profile, t, omega=None):
 def _solve_continuous(dev, profile, t_eval, w0, method, rtol, atol):
     t_end, tc = float(t_eval[-1]), dev.friction
     pieces = None if method == "numeric" else forcing_pieces(profile, t_end)
+    if dev.drag and pieces is not None:            # the closed forms with drag: coast-downs
+        if all(not (kw["tau"] or kw["slope"] or kw["amplitude"]) for _, _, kw in pieces):
+            return _coastdown_solution(dev, t_eval, w0)
+        if method == "closed_form":
+            raise ParameterError("method = closed_form with drag > 0 covers coast-downs only "
+                                 "(no input); use method = auto or numeric")
+        pieces = None
     segs = None if pieces is None else [_ClosedSegment(a, c, dev, **kw) for a, c, kw in pieces]
     if segs is None and method == "closed_form":
         raise ParameterError("method = closed_form needs a PulseTrain of SinePulse, ConstantPulse "
@@ -357,6 +368,21 @@ def _solve_continuous(dev, profile, t_eval, w0, method, rtol, atol):
     return ReferenceSolution(t_eval.copy(), *cols, stuck, tau, fric, n_events, nfev, used)
 
 
+def _coastdown_solution(dev, t_eval, w0):
+    """No input, drag k > 0: the closed-form coast-down of `quadratic_drag`."""
+    from .quadratic_drag import coastdown, stop_time
+    I, tc = dev.inertia, dev.friction
+    theta, omega = coastdown(t_eval, inertia=I, damping=dev.damping, friction=tc, drag=dev.drag,
+                             omega0=w0)
+    t_stop = stop_time(inertia=I, damping=dev.damping, friction=tc, drag=dev.drag, omega0=w0)
+    stuck = (t_eval >= t_stop) if tc > 0.0 else np.zeros(t_eval.shape, dtype=bool)
+    fric = np.where(stuck, 0.0, -tc * math.copysign(1.0, w0) if w0 else 0.0)
+    zeros = np.zeros(t_eval.shape)
+    n_events = int(tc > 0.0 and w0 != 0.0 and t_stop <= t_eval[-1])
+    return ReferenceSolution(t_eval.copy(), theta, omega, zeros, 0.5 * I * (w0 * w0 - omega * omega),
+                             stuck, zeros.copy(), fric, n_events, 0, "closed_form")
+
+
 def _solve_held(dev, profile, t_eval, dt, w0):
     """Exact solution for τ_k = τ_user(k dt) held over [k dt, (k+1) dt)."""
     k_idx = np.rint(t_eval / dt)
@@ -368,7 +394,7 @@ def _solve_held(dev, profile, t_eval, dt, w0):
     else:
         taus = profile_values(profile, np.arange(int(k_idx[-1]) + 1) * dt)
         *cols, n_events = zero_order_hold(taus[:-1], dt=dt, inertia=dev.inertia, damping=dev.damping,
-                                          friction=dev.friction, omega0=w0)
+                                          friction=dev.friction, omega0=w0, drag=dev.drag)
     th, w, work, diss = (c[k_idx] for c in cols)
     tau, tc = taus[k_idx], dev.friction
     stuck = (w == 0.0) & (np.abs(tau) <= tc) if tc > 0.0 else np.zeros(w.shape, dtype=bool)
@@ -387,7 +413,7 @@ def _held_closed_loop(dev, drive, n, dt, w0):
         taus[k] = float(drive.torque_at(k * dt, omega[k]))
         th, w, wk, ds, ev = zero_order_hold(taus[k:k + 1], dt=dt, inertia=dev.inertia,
                                             damping=dev.damping, friction=dev.friction,
-                                            omega0=omega[k])
+                                            omega0=omega[k], drag=dev.drag)
         theta[k + 1], omega[k + 1] = theta[k] + th[-1], w[-1]
         work[k + 1], diss[k + 1] = work[k] + wk[-1], diss[k] + ds[-1]
         n_events += ev

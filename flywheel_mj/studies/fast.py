@@ -15,7 +15,8 @@ rest of the step if |τ_k| ≤ τ_c, else slips the other way for the rest (exac
 wheel (ω_k = 0) stays stuck while |τ_k| ≤ τ_c and slips in the direction of τ_k otherwise.
 So the result is the exact solution of the held-input stick-slip ODE (as
 `flywheel_mj.reference.solve(input="held")`) to round-off: ~1e-15 relative per step, the
-stop times to a few ulp. Metrics use the definitions of `flywheel_mj.metrics` (power
+stop times to a few ulp. With a quadratic drag k > 0 each slip stretch is the
+Riccati equation of `flywheel_mj.reference.quadratic_drag`, solved exactly too. Metrics use the definitions of `flywheel_mj.metrics` (power
 τ_user(t_k)·ω_k, work Σ h·τ_k·(ω_k + ω_k+1)/2), so they equal `session_metrics` of a
 MuJoCo run of the same input to the integrators' agreement.
 """
@@ -31,6 +32,7 @@ from ..effort import FatigueState, ForceVelocity, Noisy, Tabulated, WithBraking
 from ..params import USER_TORQUE_RANGE, ParameterError, check_input_range
 from ..profiles import ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse
 from ..reference.closed_form import phi
+from ..reference.quadratic_drag import slip, slip_stop
 
 #: Metric columns (`BatchMetrics.columns`): per session, then per rep as rep{r}_{name}.
 SESSION_METRICS = ("work", "peak_power", "mean_power", "peak_omega", "final_omega", "peak_energy")
@@ -255,17 +257,21 @@ def drive_torque(u: np.ndarray, omega: np.ndarray, omega_max: np.ndarray | None)
 
 
 class HeldStepper:
-    """One exact held-input step for a vector of users (device: I kg m², b N m s, τ_c N m)."""
+    """One exact held-input step for a vector of users (device: I kg m², b N m s, τ_c N m,
+    drag k N m s²)."""
 
     def __init__(self, device, dt: float):
         self.inertia, self.damping, self.friction, self.dt = (
             device.inertia, device.damping, device.friction, float(dt))
+        self.drag = device.drag
         self.c = device.damping / device.inertia
         self.decay = math.exp(-self.c * dt)
         self.gain = dt * float(phi(1, -self.c * dt))
 
     def __call__(self, w: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ω_k+1 from ω_k (rad/s) and the held τ_k (N m), both (n,)."""
+        if self.drag:
+            return self._drag_step(w, tau)
         I, tc = self.inertia, self.friction
         if tc == 0.0:
             return self.decay * w + self.gain * (tau / I)
@@ -288,6 +294,25 @@ class HeldStepper:
         back = np.sign(tau)
         w_after = rest * phi(1, -self.c * rest) * (tau - tc * back) / I
         return np.where((np.abs(tau) <= tc) | (stop >= h), 0.0, w_after)
+
+
+    def _drag_step(self, w, tau):
+        """With drag k > 0: the Riccati forms of `quadratic_drag.slip` per slip stretch, the
+        same stop-then-stick-or-slip-back rule as the linear step."""
+        I, tc, h = self.inertia, self.friction, self.dt
+        beta, alpha = self.damping / I, self.drag / I
+        s = np.where(w != 0.0, np.sign(w), np.sign(tau))
+        y0, c = np.abs(w), (s * tau - tc) / I
+        stop = slip_stop(y0, c, beta, alpha)
+        w1 = s * slip(h, y0, c, beta, alpha)[1]
+        w1[(w == 0.0) & (np.abs(tau) <= tc)] = 0.0      # at rest, stays at rest
+        inside = np.flatnonzero((w != 0.0) & (stop < h))
+        if inside.size:
+            t_i, back = tau[inside], np.sign(tau[inside])
+            rest = h - stop[inside]
+            again = slip(rest, 0.0, (np.abs(t_i) - tc) / I, beta, alpha)[1]
+            w1[inside] = np.where(np.abs(t_i) <= tc, 0.0, back * again)
+        return w1
 
 
 def run_fast(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = False):

@@ -1,0 +1,188 @@
+"""The quadratic drag k·ω|ω|: its closed forms, the reference's held and continuous paths,
+MuJoCo's native polynomial damping against them, the population's fast path, and the
+metrics' split of the axle's losses by law."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flywheel_mj.config import build_profile
+from flywheel_mj.driver import simulate
+from flywheel_mj.metrics import session_metrics
+from flywheel_mj.params import Device, ParameterError, Simulation
+from flywheel_mj.profiles import zero_profile
+from flywheel_mj.reference import coastdown, solve, stop_time, zero_order_hold
+from flywheel_mj.reference.quadratic_drag import slip, slip_stop
+
+EPS = np.finfo(float).eps
+I = 0.1
+
+
+def _dop853(rhs, t, y0, **kw):
+    """A DOP853 solution at rtol = atol = 1e-13: its own error is ~1e-12 of the values."""
+    sol = solve_ivp(rhs, (0.0, float(t[-1])), y0, method="DOP853", rtol=1e-13, atol=1e-13,
+                    t_eval=t, **kw)
+    assert sol.success
+    return sol
+
+
+def test_the_three_textbook_coastdowns():
+    """The forms the literature writes down, each evaluated directly (its own arithmetic):
+    k alone ω0/(1 + kω0t/I); k with Coulomb √(τ_c/k)·tan(atan(ω0/q) − √(kτ_c)t/I); k with b
+    the Bernoulli form b·ω0·e^{−bt/I}/(b + kω0(1 − e^{−bt/I})). Both sides are a few
+    operations from exact: 1e-14 relative is ~50 ulp."""
+    w0, k, tc, b = 120.0, 1.2e-4, 0.3, 0.02
+    t = np.linspace(0.0, 20.0, 41)
+    th, w = coastdown(t, inertia=I, damping=0.0, friction=0.0, drag=k, omega0=w0)
+    np.testing.assert_allclose(w, w0 / (1 + k * w0 * t / I), rtol=1e-14)
+    np.testing.assert_allclose(th, I / k * np.log1p(k * w0 * t / I), rtol=1e-14)
+
+    q = math.sqrt(tc / k)
+    t_stop = math.atan(w0 / q) * I / math.sqrt(k * tc)
+    assert stop_time(inertia=I, damping=0.0, friction=tc, drag=k, omega0=w0) == pytest.approx(t_stop, rel=1e-14)
+    ts = np.linspace(0.0, 0.999 * t_stop, 41)
+    _, w = coastdown(ts, inertia=I, damping=0.0, friction=tc, drag=k, omega0=w0)
+    expect = q * np.tan(math.atan(w0 / q) - math.sqrt(k * tc) * ts / I)
+    np.testing.assert_allclose(w, expect, rtol=1e-14, atol=1e-14 * w0)
+
+    e = np.exp(-b * t / I)
+    _, w = coastdown(t, inertia=I, damping=b, friction=0.0, drag=k, omega0=w0)
+    np.testing.assert_allclose(w, b * w0 * e / (b + k * w0 * (1 - e)), rtol=1e-14)
+
+
+@pytest.mark.parametrize("c", [-40.0, -2.0, -0.05, 0.0, 3.0])
+@pytest.mark.parametrize("beta", [0.0, 0.3, 5.0])
+def test_slip_solves_the_riccati_equation(c, beta):
+    """y' = c − βy − αy² for braking and driving c, both forms (D = β² + 4αc of either
+    sign), against DOP853 (1e-12 of the values): 1e-10 relative to the speed scale, and the
+    stop time makes y vanish (to 1e-12 of y0 after the 1e-12 s DOP853 can resolve)."""
+    alpha, y0 = 2e-3, 80.0
+    t_stop = float(slip_stop(y0, c, beta, alpha))
+    horizon = 5.0 if math.isinf(t_stop) else 0.999 * t_stop
+    t = np.linspace(0.0, horizon, 60)
+    Y, y = slip(t, y0, c, beta, alpha)
+    ref = _dop853(lambda _, s: [s[1], c - beta * s[1] - alpha * s[1] ** 2], t, [0.0, y0])
+    scale = max(y0, np.max(np.abs(ref.y[1])))
+    np.testing.assert_allclose(y, ref.y[1], rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(Y, ref.y[0], rtol=0, atol=1e-10 * scale * horizon)
+    if c < 0.0:
+        assert math.isfinite(t_stop)
+        assert abs(float(slip(t_stop, y0, c, beta, alpha)[1])) < 1e-12 * y0
+    else:
+        assert math.isinf(t_stop)
+
+
+def test_zero_drag_limit_is_the_linear_closed_form():
+    """k → 0: the Riccati forms become the linear coast-down (no cancellation as k → 0)."""
+    t = np.linspace(0.0, 10.0, 101)
+    kw = dict(inertia=0.18, damping=0.03, friction=0.02, omega0=30.0)
+    th0, w0 = coastdown(t, **kw)
+    th1, w1 = coastdown(t, drag=1e-15, **kw)
+    # the drag's own effect: k·ω0²·t/I ~ 5e-11 rad/s at most
+    np.testing.assert_allclose(w1, w0, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(th1, th0, rtol=0, atol=1e-9)
+
+
+def test_held_input_with_drag_is_the_exact_piecewise_solution():
+    """zero_order_hold with drag against DOP853 on the same piecewise-constant torque, step
+    by step (each step restarted at its breakpoint), through stops, sticking and reversals:
+    1e-10 relative; and its dissipation equals the losses integrated on their own."""
+    dev = Device(inertia=I, damping=0.01, friction=0.15, drag=5e-4)
+    h, n = 0.02, 400
+    taus = 3.0 * np.sin(np.arange(n) * h * 1.3) + 0.1 * np.sign(np.sin(np.arange(n) * h * 0.37))
+    th, w, work, diss, events = zero_order_hold(taus, dt=h, inertia=dev.inertia, damping=dev.damping,
+                                                friction=dev.friction, drag=dev.drag, omega0=0.0)
+    assert events >= 2 and np.count_nonzero(w == 0.0) > 0 and np.any(w < 0) and np.any(w > 0)
+    # independent reference: the reference solver's numeric path on the held profile
+    grid = np.arange(n + 1) * h
+
+    class Held:
+        def __call__(self, t):
+            return taus[np.clip((np.asarray(t) / h).astype(int), 0, n - 1)]
+
+        def breakpoints(self):
+            return list(grid[1:-1])
+    ref = solve(dev, Held(), grid, omega0=0.0, method="numeric")
+    scale = np.max(np.abs(ref.omega))
+    np.testing.assert_allclose(w, ref.omega, rtol=0, atol=1e-10 * scale)
+    np.testing.assert_allclose(th, ref.theta, rtol=0, atol=1e-10 * np.max(np.abs(ref.theta)))
+    np.testing.assert_allclose(work, ref.work, rtol=0, atol=1e-9 * np.max(np.abs(ref.work)))
+    np.testing.assert_allclose(diss, ref.dissipated, rtol=0, atol=1e-9 * ref.dissipated[-1])
+
+
+def test_the_reference_uses_the_closed_form_coastdown_with_drag():
+    dev = Device(inertia=I, damping=0.01, friction=0.05, drag=1e-4)
+    t = np.linspace(0.0, 60.0, 601)
+    closed = solve(dev, zero_profile(), t, omega0=120.0)
+    numeric = solve(dev, zero_profile(), t, omega0=120.0, method="numeric")
+    assert closed.method == "closed_form" and closed.n_events == numeric.n_events == 1
+    # DOP853 at rtol 1e-12 over ~6e2 rad: 1e-9 relative
+    np.testing.assert_allclose(closed.omega, numeric.omega, rtol=0, atol=1e-9 * 120.0)
+    np.testing.assert_allclose(closed.dissipated, numeric.dissipated, rtol=0, atol=1e-9 * closed.dissipated[-1])
+    assert closed.stuck[-1] and not closed.stuck[0]
+    with pytest.raises(ParameterError, match="coast-downs only"):
+        solve(dev, build_profile({}), t, method="closed_form")
+
+
+@pytest.mark.parametrize("device", [
+    Device(inertia=0.18, damping=0.0, friction=0.0, drag=1e-3),      # k alone
+    Device(inertia=0.18, damping=0.0, friction=1.0, drag=1e-3),      # tangent form, stops
+    Device(inertia=0.18, damping=0.03, friction=0.2, drag=1e-3),     # Bernoulli form, stops
+], ids=["drag", "drag+coulomb", "drag+b+coulomb"])
+def test_mujoco_native_drag_matches_the_closed_form(device):
+    """MuJoCo's polynomial joint damping with RK4 at 1 ms, the stop located: within 1e-9 of
+    max ω (RK4's local error (h/τ)⁵ with τ = I/(kω0) = 3 s is ~1e-16 per step; 1e-9 leaves
+    room for round-off over 12000 steps and for the located stop)."""
+    sim = Simulation(t_end=12.0, omega0=60.0)
+    traj = simulate(device, zero_profile(), sim)
+    _, w = coastdown(traj.t, inertia=device.inertia, damping=device.damping,
+                     friction=device.friction, drag=device.drag, omega0=60.0)
+    assert np.max(np.abs(traj.omega - w)) <= 1e-9 * 60.0
+    if device.friction:
+        t_stop = stop_time(inertia=device.inertia, damping=device.damping, friction=device.friction,
+                           drag=device.drag, omega0=60.0)
+        assert t_stop < 12.0 and np.all(traj.omega[traj.t > t_stop + 1e-3] == 0.0)
+
+
+def test_the_fast_path_steps_drag_exactly_as_the_reference():
+    """The population's vectorized held step with drag equals the reference's held solution
+    (both exact; they share the Riccati forms, so to round-off), through stops and reversals."""
+    from flywheel_mj.studies.fast import BatchMetrics, InputBatch, run_fast
+    dev = Device(friction=0.3, drag=2e-3)
+    sim = Simulation(t_end=12.0, input="held")
+    p = build_profile(dict(profile="sine", amplitude=1.0, rep_duration=1.0, reps=3, rest=2.5,
+                           brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3, noise_seed=1))
+    batch = InputBatch.from_profiles([p], sim.t_end)
+    omega = run_fast(batch, dev, sim, BatchMetrics(batch.windows(), sim, dev.inertia), keep_omega=True)
+    ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
+    assert np.count_nonzero(ref.omega == 0.0) > 100
+    np.testing.assert_allclose(omega[:, 0], ref.omega, rtol=0, atol=1e-13)
+
+
+def test_axle_losses_split_by_law():
+    """Each law's loss measured on its own (trapezoid of bω² and k|ω|³, τ_c·Σ|Δθ|) adds up
+    to the axle's total, which the integrator fixes, within the trapezoid's error: h²/12 ×
+    ∫|d²(bω² + k|ω|³)/dt²|, bounded here by 1e-6 of the total at h = 1 ms."""
+    dev = Device(drag=1e-3)
+    traj = simulate(dev)
+    m = session_metrics(traj)
+    parts = m.dissipated_viscous + m.dissipated_drag + m.dissipated_coulomb
+    assert parts == pytest.approx(m.dissipated, rel=1e-6)
+    assert 0.0 < m.drag_share < 1.0 and m.drag_share == pytest.approx(m.dissipated_drag / parts)
+    alone = session_metrics(simulate(Device(damping=0.0, friction=0.0, drag=1e-3), zero_profile(),
+                                     Simulation(t_end=4.0, omega0=50.0)))
+    assert alone.drag_share == 1.0 and alone.dissipated_drag == pytest.approx(alone.dissipated, rel=1e-6)
+    assert session_metrics(simulate()).drag_share == 0.0
+
+
+def test_initial_state_and_the_drag_factor():
+    dev = Device(drag=1.2e-4)
+    assert dev.drag_factor == pytest.approx(120.0, rel=1e-15)
+    traj = simulate(dev, zero_profile(), Simulation(t_end=0.5, omega0=-20.0, theta0=3.0))
+    assert traj.omega[0] == -20.0 and traj.theta[0] == 3.0 and traj.theta[-1] < 3.0
+    with pytest.raises(ParameterError, match="theta0 must be 0 in the strap mode"):
+        simulate(Device(mode="strap"), sim=Simulation(theta0=1.0))
+    with pytest.raises(ParameterError, match=r"drag must be finite and in \[0, 1000\]"):
+        Device(drag=-1e-4)
