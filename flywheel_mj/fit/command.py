@@ -4,6 +4,11 @@
                              [--write-config FILE.toml] [--inertia 0.18 ...]
     flywheel-mj fit DATA.csv --params strap_stiffness,strap_damping [--channels tension,x]
                              [--config strap.toml] [--handle-mass 0.2 ...]
+    flywheel-mj fit IMPULSES --impulses-per-rev N --inertia I [--drag-law auto] [--replay]
+
+With --impulses-per-rev (or --counts-per-rev) DATA is a sensor's impulse stream and no
+torque: the unpowered segments are found and the loss law fitted over them
+(`flywheel_mj.fit.impulse_fit`); writes fit.png and, with --replay, replay.png.
 
 Writes DIR/summary.json (estimates, intervals, residual) and DIR/fit.png (data against
 the fitted model, residuals, torque or force), prints a table, and with --write-config a
@@ -25,6 +30,7 @@ from pathlib import Path
 from ..params import ParameterError
 
 from .estimate import PARAMS
+from .laws import LAWS
 from .strap import STRAP_PARAMS
 
 FITTABLE = tuple(PARAMS)
@@ -58,6 +64,17 @@ def register(subparsers) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="base config: the device values not fitted")
     p.add_argument("--out", metavar="DIR", default="out/fit", help="output folder (default out/fit/)")
     p.add_argument("--write-config", metavar="FILE.toml", help="write the fitted device as a config")
+    raw = p.add_mutually_exclusive_group()
+    raw.add_argument("--impulses-per-rev", metavar="N", type=float, help="DATA is an impulse stream (a file "
+                     "of intervals in s, one per line, or a CSV with a t_impulse column) with N impulses per "
+                     "revolution: fit the loss law over the unpowered segments (needs --inertia)")
+    raw.add_argument("--counts-per-rev", metavar="N", type=float, help="the same for an encoder of N counts "
+                     "per revolution (a time per count)")
+    p.add_argument("--drag-law", default="auto", choices=LAWS + ("auto",), metavar="LAW",
+                   help="impulse data: the loss law, one of " + ", ".join(LAWS) + ", or auto (default: the "
+                   "law of lowest BIC)")
+    p.add_argument("--replay", action="store_true", help="impulse data: replay the longest fitted segment "
+                   "in MuJoCo and draw it over the data (replay.png)")
     p.set_defaults(handler=run)
 
 
@@ -244,12 +261,84 @@ def save_strap_figure(result, trace, path: str | Path) -> Path:
     return path
 
 
+def _write_text(target: Path, text: str) -> None:
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, target)
+    except OSError as err:
+        raise ParameterError(f"--write-config: cannot write {target} ({err.strerror or err})") from None
+
+
+def run_impulses(args: argparse.Namespace, base) -> int:
+    """``fit --impulses-per-rev N`` / ``--counts-per-rev N``: the loss law from an impulse stream."""
+    from ..config import RunConfig, to_toml
+    from ..outputs import staged_outputs, write_json
+    from .impulse_fit import fit_impulses
+    from .impulse_report import impulse_table, save_impulse_figure, save_replay_figure
+    from .impulses import load_impulses
+    option = "--impulses-per-rev" if args.impulses_per_rev is not None else "--counts-per-rev"
+    per_rev = args.impulses_per_rev if args.impulses_per_rev is not None else args.counts_per_rev
+    if args.mode == "strap" or base.device.mode == "strap" or args.channels is not None or args.signal != "auto":
+        raise ParameterError(f"{option}: impulse data are fitted in the rigid mode, without --mode strap, "
+                             "--channels or --signal")
+    if args.params is not None:
+        names = {n.strip() for n in args.params.split(",")}
+        if "inertia" in names:
+            raise ParameterError("--params inertia: a spin-down without applied torque fixes only b/I, k/I and "
+                                 "tau_c/I, not I; give --inertia (from a known added mass or a spin-up with a "
+                                 "known torque, see the README)")
+        raise ParameterError(f"--params: with {option} the loss law is chosen by --drag-law")
+    given = [n for n in STRAP_FITTABLE if n != "inertia" and getattr(args, n) is not None]
+    if given:
+        raise ParameterError(f"--{given[0].replace('_', '-')}: with {option} only --inertia is given; the loss "
+                             "law (--drag-law) fits damping, drag and friction")
+    if args.inertia is None and not args.config:
+        raise ParameterError(f"{option}: give --inertia (kg m^2): a spin-down fixes only b/I, k/I and tau_c/I "
+                             "(see the README for how to measure I)")
+    device = base.device.replace(**({"inertia": args.inertia} if args.inertia is not None else {}))
+    imp = load_impulses(args.data, per_rev, option=option)
+    result = fit_impulses(imp, inertia=device.inertia, law=args.drag_law, confidence=args.confidence)
+    fitted = device.replace(**result.device_values())
+    summary = {"fit": result.as_dict(), "device": dataclasses.asdict(fitted)}
+    text = None
+    if args.write_config:
+        notes = [f"# {e.name}: {e.reason}; set to 0" for e in result.estimates.values() if not e.identifiable]
+        text = "\n".join([f"# device fitted by flywheel-mj fit {option} (SI units), law {result.comparison.chosen}"]
+                         + notes) + "\n" + to_toml(RunConfig(device=fitted, workout=base.workout, sim=base.sim))
+        summary["config"] = str(args.write_config)
+    out = Path(args.out)
+    written = ["summary.json", "fit.png"]
+    with staged_outputs(out) as stage:
+        save_impulse_figure(result, stage / "fit.png")
+        if args.replay:
+            summary["replay"] = save_replay_figure(result, fitted, stage / "replay.png")
+            written.append("replay.png")
+        write_json(stage / "summary.json", summary)
+        if text is not None:
+            _write_text(Path(args.write_config), text)
+    print(impulse_table(result))
+    if args.replay:
+        r = summary["replay"]
+        print(f"  replay in MuJoCo (dt = {r['dt_s']:g} s) of segment {r['segment']} ({r['t_start_s']:.4g}.."
+              f"{r['t_end_s']:.4g} s): largest angle error {r['max_theta_error_mujoco_rad']:.3g} rad against "
+              f"the data ({r['max_mujoco_minus_ode_rad']:.2g} rad from the ODE)")
+    print(f"wrote {out}/" + ", ".join(written) + (f", {args.write_config}" if text else ""))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ..config import RunConfig, load_config
     from ..outputs import staged_outputs, write_json
     from .data import read_trace
     from .estimate import fit_trace
     base = load_config(args.config) if args.config else RunConfig()
+    if args.impulses_per_rev is not None or args.counts_per_rev is not None:
+        return run_impulses(args, base)
+    if args.drag_law != "auto" or args.replay:
+        raise ParameterError(f"{'--replay' if args.replay else '--drag-law'} is for impulse data "
+                             "(--impulses-per-rev or --counts-per-rev)")
     mode = fit_mode(args, base)
     if mode == "strap":
         if base.device.mode != "strap":           # the strap's defaults (e.g. the workout's force)
@@ -292,14 +381,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(stage / "summary.json", summary)
         save_fit_figure(result, trace, stage / "fit.png")
         if text is not None:
-            target = Path(args.write_config)
-            try:
-                target.parent.mkdir(parents=True, exist_ok=True)
-                tmp = target.with_name(target.name + ".tmp")
-                tmp.write_text(text)
-                os.replace(tmp, target)
-            except OSError as err:
-                raise ParameterError(f"--write-config: cannot write {target} ({err.strerror or err})") from None
+            _write_text(Path(args.write_config), text)
     print(table(result, trace))
     print(f"wrote {out}/summary.json, fit.png" + (f", {args.write_config}" if text else ""))
     return 0

@@ -57,7 +57,8 @@ STRAP_ROLES = {
 #: How each role's first column name is spelled in messages.
 _SHOWN = {"t": "t", "omega": "omega", "theta": "theta", "tau": "tau_user", "force": "F_user",
           "tension": "strap_tension", "x": "x_handle"}
-_HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*$")
+#: A header cell: a name, then optionally its unit in brackets or parentheses (``t [ms]``).
+HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:[\[(]\s*([^\])]*?)\s*[\])])?\s*$")
 
 
 @dataclass(frozen=True, eq=False)
@@ -102,7 +103,7 @@ class Trace:
         return which
 
 
-def _unit_factor(role: str, header: str, unit: str | None) -> float:
+def unit_factor(role: str, header: str, unit: str | None) -> float:
     if unit is None or unit == "":
         return 1.0
     key = unit.strip().lower().replace("·", "").replace("*", "").replace(" ", "")
@@ -117,7 +118,7 @@ def _locate(header: list[str], source: str, strap: bool = False) -> dict[str, tu
     found: dict[str, tuple[int, float, str]] = {}
     parsed = []
     for h in header:
-        m = _HEADER.match(h)
+        m = HEADER.match(h)
         parsed.append((m.group(1).lower(), m.group(2)) if m else (h.strip().lower(), None))
     roles = {**ROLES, **STRAP_ROLES} if strap else ROLES
     for role, names in roles.items():
@@ -125,7 +126,7 @@ def _locate(header: list[str], source: str, strap: bool = False) -> dict[str, tu
             hits = [i for i, (n, _) in enumerate(parsed) if n == name]
             if hits:
                 i = hits[0]
-                found[role] = (i, _unit_factor(role, header[i], parsed[i][1]), header[i])
+                found[role] = (i, unit_factor(role, header[i], parsed[i][1]), header[i])
                 break
     if "t" not in found:
         raise ParameterError(f"trace {source}: no time column (expected one of: t, time)")

@@ -152,7 +152,10 @@ class Linearised:
     J (m, p), the columns scaled by D = max(|x|, scale) (a value near 0 is not "weak").
 
     cov = s²·(JᵀJ)⁻¹ over the directions whose scaled singular value is at least RANK_TOL
-    of the largest (`weak` marks the others), s² = rᵀr/dof; tq: Student's t quantile."""
+    of the largest (`weak` marks the others), s² = rᵀr/dof; tq: Student's t quantile.
+    `eliminated`: parameters already projected out of J (J then holds the other columns
+    minus their projection on those; its cov is the marginal, Schur-complement one) that
+    still count against the degrees of freedom."""
 
     dof: int
     s2: float
@@ -166,10 +169,10 @@ class Linearised:
     tq: float
 
     @classmethod
-    def at(cls, J, r, x, scale, confidence: float) -> "Linearised":
+    def at(cls, J, r, x, scale, confidence: float, eliminated: int = 0) -> "Linearised":
         from scipy import stats
 
-        dof = r.size - x.size
+        dof = r.size - x.size - eliminated
         s2 = float(r @ r) / dof
         D = np.maximum(np.abs(x), scale)
         U, sv, Vt = np.linalg.svd(J * D, full_matrices=False)
