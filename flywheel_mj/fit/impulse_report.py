@@ -127,7 +127,7 @@ def save_replay_figure(result, device, path: str | Path) -> dict:
     sel = (tm >= s.t_start) & (tm <= s.t_end)
     rows = np.arange(s.start, s.stop)
     tau = imp.t[rows] - s.t_start
-    angle = imp.angle[rows] - fit.magnet_offsets[imp.magnet[rows]]
+    angle = imp.angle[rows] + fit.magnet_offsets[imp.magnet[rows]]   # the wheel's angle
     th_mj = np.interp(tau, traj.t, traj.theta)
     dev = {n: getattr(device, n) for n in ("damping", "drag", "friction")}
     th_ode, _ = coastdown(tau, inertia=device.inertia, omega0=float(fit.omega0[k]),

@@ -20,7 +20,9 @@ Cleaning (`clean`), against the median interval of the 2N + 1 around each one
 (at least 5):
 
 - a doubled impulse (a bounce of the sensor: an interval under half the median whose
-  merger with a neighbour makes one median interval, within 25%) is dropped;
+  merger with the next interval, or else the previous one, makes one median interval
+  within 25%) is dropped: the later impulse of the close pair, since a bounce follows
+  the true edge;
 - a missed impulse (an interval k = 2 or 3 times both of its neighbours, within 25%)
   leaves a gap of k − 1 in the impulse count: the angle stays right, no time is made up;
 - any other interval over 3.5 medians is a pause: no segment spans it.
@@ -200,15 +202,14 @@ def clean(t: np.ndarray, per_rev: int):
     for i in np.flatnonzero(dt < DOUBLED_BELOW * ref):
         if not (keep[i] and keep[i + 1]):
             continue
-        best = None
-        for j, s in ((i, dt[i] + (dt[i - 1] if i > 0 else np.inf)),
-                     (i + 1, dt[i] + (dt[i + 1] if i + 1 < dt.size else np.inf))):
-            err = abs(s / ref[i] - 1.0)
-            if err < MISSED_TOLERANCE and (best is None or err < best[1]):
-                best = (j, err)
-        if best is not None:                  # drop the impulse between the merged intervals
-            keep[best[0]] = False
-            doubled.append(float(t[best[0]]))
+        # a bounce follows the true edge: drop the later impulse of the close pair when
+        # that merger gives one median interval, else the earlier one
+        for j, s in ((i + 1, dt[i] + (dt[i + 1] if i + 1 < dt.size else np.inf)),
+                     (i, dt[i] + (dt[i - 1] if i > 0 else np.inf))):
+            if abs(s / ref[i] - 1.0) < MISSED_TOLERANCE:
+                keep[j] = False
+                doubled.append(float(t[j]))
+                break
     t = t[keep]
     dt = np.diff(t)
     ref = local_median(dt, half)

@@ -6,11 +6,11 @@ the six laws are linear, quadratic or linear+quadratic, each with or without Cou
 The terms a law leaves out are zero.
 
 Joint fit (`fit_law`). The segments share the law's parameters; each has its own start
-speed ω0 and angle θ0; the stream shares N − 1 magnet offsets e_j (rad, e_0 = 0: the
-angle at which magnet j passes the sensor is 2πj/N + e_j). Impulse i of segment s is
+speed ω0 and angle θ0; the stream shares N − 1 magnet offsets e_j (rad, e_0 = 0: magnet
+j passes the sensor when the wheel has turned 2πj/N + e_j). Impulse i of segment s is
 modelled by the closed-form coast-down (`flywheel_mj.reference.coastdown`, I fixed):
 
-    r_i = [θ0_s + Θ(t_i − t_s; law, ω0_s) + e_{j(i)} − 2π·count_i/N] / ω̄_i
+    r_i = [θ0_s + Θ(t_i − t_s; law, ω0_s) − e_{j(i)} − 2π·count_i/N] / ω̄_i
 
 a residual in seconds (the angle error divided by the per-revolution speed ω̄: to first
 order the timing error of impulse i, which a sensor's jitter sets). A spin-down with no
@@ -131,7 +131,7 @@ class _Problem:
 
     def residual(self, x):
         law, w0, th0, e = self.split(x)
-        return (th0[self.seg] + self.theta(law, w0) + e[self.magnet] - self.angle) * self.weight
+        return (th0[self.seg] + self.theta(law, w0) - e[self.magnet] - self.angle) * self.weight
 
     def jacobian(self, x, scale):
         J = np.zeros((self.t.size, self.size))
@@ -149,7 +149,7 @@ class _Problem:
         J[rows, self.p + self.S + self.seg] = self.weight
         if self.n_mag:
             m = self.magnet > 0
-            J[rows[m], self.p + 2 * self.S + self.magnet[m] - 1] = self.weight[m]
+            J[rows[m], self.p + 2 * self.S + self.magnet[m] - 1] = -self.weight[m]
         return J
 
     def first_guess(self) -> np.ndarray:
