@@ -7,6 +7,7 @@ Exit codes: 0 success, 1 a check failed (validate, render --check), 2 bad input
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -82,11 +83,13 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
     read the clip back and compare its wheel angle with the ODE. Returns the exit code."""
     from .agreement import agreement
     from .driver import simulate
+    from .budget import check_run_size
     from .metrics import rep_table, session_metrics
     from .outputs import staged_outputs, write_json
     from .plots import save_workout_figure
 
     t0 = time.perf_counter()
+    check_run_size(config, out_dir, video=video)
     traj = simulate(config.device, config.profile, config.sim)
     metrics = session_metrics(traj)
     agree = agreement(traj, config.profile)
@@ -108,7 +111,10 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
                     "max_error_deg": result.max_error_deg, "rms_error_deg": result.rms_error_deg,
                     "worst_frame": result.worst_frame, "passed": result.passed,
                     "ambiguous": result.ambiguous}
+        # the folder may hold other runs' files (an older clip): these are this run's
+        summary["files"] = sorted(written)
         write_json(stage / "summary.json", summary)
+    _warn_reps_outside(config)  # after the run: a bad input's error stays the only line
     echo(rep_table(metrics))
     if config.device.drag:
         echo(f"drag k = {config.device.drag:.6g} N m s² (drag factor k·1e6 = "
@@ -118,6 +124,28 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
         echo(result.summary())
     echo(f"wrote {out_dir}/{', '.join(written)} in {time.perf_counter() - t0:.2f} s")
     return EXIT_CHECK_FAILED if result is not None and not result.passed else EXIT_OK
+
+
+def _warn_reps_outside(config) -> None:
+    """Say when reps fall outside the run: none inside it, some after t_end, one cut by it."""
+    from .errors import warn
+    windows = getattr(config.profile, "windows", lambda: ())()
+    t_end = config.sim.t_end
+    if not len(windows):
+        warn("the workout has no reps (rep_starts = [] or reps = 0): the user does nothing")
+        return
+    starts = [float(a) for a, _ in windows]
+    inside = sum(a < t_end for a in starts)
+    if inside == 0:
+        warn(f"no rep starts before t_end = {t_end:g} s (first at {starts[0]:g} s): the user "
+             "does nothing in this run")
+        return
+    if inside < len(starts):
+        warn(f"only {inside} of {len(starts)} reps start before t_end = {t_end:g} s; raise t_end "
+             f"to {float(windows[-1][1]):g} s to run them all")
+    a, b = windows[inside - 1]
+    if float(b) > t_end:
+        warn(f"rep {inside} ({float(a):g}-{float(b):g} s) is cut at t_end = {t_end:g} s")
 
 
 def _check_reference(traj, agree):
@@ -133,7 +161,52 @@ def _video_options(args) -> dict:
             "width": args.width, "height": args.height, "fps": args.fps}
 
 
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP, raised like KeyboardInterrupt so every run cleans up after itself
+    (staging folders, partial clips) exactly as it does on Ctrl-C."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminating_signals():
+    """Turn SIGTERM and SIGHUP into `Terminated` for the duration of a command (main
+    thread only; the previous handlers are restored)."""
+    import signal
+    import threading
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, _frame):
+        raise Terminated(signum)
+    names = [n for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n)]
+    previous = {n: signal.signal(getattr(signal, n), handler) for n in names}
+    try:
+        yield
+    finally:
+        for n, old in previous.items():
+            signal.signal(getattr(signal, n), old)
+
+
+def _print_warning(message, category, *_args, **_kwargs) -> None:
+    print(f"flywheel-mj: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
+
+    from .errors import FlywheelWarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", FlywheelWarning)
+        warnings.showwarning = _print_warning
+        with _terminating_signals():
+            return _main(argv)
+
+
+def _main(argv: list[str] | None) -> int:
     echo = print
     try:
         args = build_parser().parse_args(argv)
@@ -174,7 +247,12 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_OK
         if args.command == "validate":
             from .validate import run_validation
-            report = run_validation(quick=args.quick, progress=lambda s: print(s, file=sys.stderr))
+            if args.json:
+                from .outputs import check_writable_file
+                check_writable_file(args.json, "--json")  # before the minutes of the run
+            from .progress import on_terminal
+            report = run_validation(quick=args.quick, progress=(
+                (lambda s: print(s, file=sys.stderr)) if on_terminal() else None))
             echo(report.table())
             if args.json:
                 from .outputs import write_json
@@ -186,6 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("flywheel-mj: interrupted", file=sys.stderr)
         return 130
+    except Terminated as sig:
+        import signal
+        print(f"flywheel-mj: stopped by {signal.Signals(sig.signum).name}", file=sys.stderr)
+        return 128 + sig.signum
     except Exception as err:  # a diverged simulation, no GL backend
         if isinstance(err, RuntimeError) and "MUJOCO_GL" in str(err):  # raised by `import mujoco`
             print(f"flywheel-mj: error: {err} (valid: egl, osmesa, glfw; or leave it unset)",

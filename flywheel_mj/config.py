@@ -19,11 +19,13 @@ its value is read as a TOML value (``rep_starts=[0, 3, 6]``, ``integrator=rk4``)
 from __future__ import annotations
 
 import dataclasses
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable
 
+from .errors import warn
 from .params import Device, ParameterError, Simulation
 from .profiles import PulseTrain, make_profile
 
@@ -42,6 +44,9 @@ EFFORT_KEYS = ("profile_file", "fatigue_per_rep", "fatigue_rate", "recovery_rate
 WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS)
 DRIVES = ("open", "force_velocity")
 TABLES = {"device": DEVICE_KEYS, "workout": WORKOUT_KEYS, "simulation": SIMULATION_KEYS}
+#: Tables that belong to another command: a run that does not use them accepts and ignores
+#: them, so one file can serve `simulate` and `study population`.
+COMMAND_TABLES = ("population",)
 #: The seed's pulse amplitude, N m.
 SEED_TORQUE = 1.8
 WORKOUT_DEFAULTS = {"profile": "sine", "amplitude": SEED_TORQUE, "rep_duration": 2.0}
@@ -129,12 +134,20 @@ def _table_of(key: str) -> tuple[str, str]:
     raise ParameterError(f"unknown key {key!r} (valid: {valid})")
 
 
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: a TOML value if it parses as one, else the bare string."""
+_NON_DECIMAL = re.compile(r"^[+-]?0[xob]|^[+-]?\d[\d_]*_\d", re.IGNORECASE)
+
+
+def parse_value(text: str, key: str = "value") -> Any:
+    """A ``--set`` value: a TOML value if it parses as one, else the bare string. Numbers
+    are decimal only: TOML's hexadecimal, octal and binary integers (``0x10``) and digit
+    separators (``1_000``) are refused, so that ``0x10`` is never read as 16."""
+    stripped = text.strip()
+    if _NON_DECIMAL.match(stripped):
+        raise ParameterError(f"{key}: numbers must be decimal, like 16 or 1.6e1 (got {stripped!r})")
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
-        return text.strip()
+        return stripped
 
 
 def parse_assignment(item: str) -> tuple[str, str, Any]:
@@ -143,7 +156,7 @@ def parse_assignment(item: str) -> tuple[str, str, Any]:
         raise ParameterError(f"--set expects KEY=VALUE (got {item!r})")
     key, text = item.split("=", 1)
     table, name = _table_of(key.strip())
-    return table, name, parse_value(text)
+    return table, name, parse_value(text, name)
 
 
 def read_toml(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, dict[str, Any]]:
@@ -151,20 +164,24 @@ def read_toml(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, dict[s
     named in `extra` (e.g. ``population``) are returned as they are, for their owner to check."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a byte-order mark is fine
     except FileNotFoundError:
         raise ParameterError(f"config: file not found: {path}") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"config: cannot read {path}: {err}") from None
     except tomllib.TOMLDecodeError as err:
         raise ParameterError(f"config: {path} is not valid TOML: {err}") from None
+    if not raw:
+        warn(f"config: {path} holds no keys: the defaults are used")
     out: dict[str, dict[str, Any]] = {}
     for table, values in raw.items():
-        if table not in TABLES and table not in extra:
+        if table not in TABLES and table not in extra and table not in COMMAND_TABLES:
             raise ParameterError(f"config: unknown table [{table}] in {path} "
-                                 f"(valid: {', '.join((*TABLES, *extra))})")
+                                 f"(valid: {', '.join(dict.fromkeys((*TABLES, *extra, *COMMAND_TABLES)))})")
         if not isinstance(values, dict):
             raise ParameterError(f"config: {table} must be a table ([{table}]) in {path}")
+        if table not in TABLES and table not in extra:
+            continue  # another command's table: not this run's
         if table in extra:
             out[table] = dict(values)
             continue

@@ -22,6 +22,9 @@ torque), which the energy accounting uses.
 
 from __future__ import annotations
 
+import contextlib
+import math
+import re
 from dataclasses import dataclass
 
 import mujoco
@@ -191,15 +194,77 @@ def initial_state(model: mujoco.MjModel, *, omega0: float = 0.0, theta0: float =
     return state
 
 
-def _check_warnings(data: mujoco.MjData, sim: Simulation) -> None:
+@contextlib.contextmanager
+def captured_warnings():
+    """Collect MuJoCo's warnings in a list for the duration of a run, instead of MuJoCo
+    printing them and appending them to MUJOCO_LOG.TXT in the current directory; the
+    previous handler is restored after. The run reports a warning as `SimulationDiverged`."""
+    messages: list[str] = []
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(messages.append)
+    try:
+        yield messages
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+#: Largest ω·h at which each integrator keeps an undamped oscillation bounded (RK4's
+#: stability interval on the imaginary axis is 2√2; semi-implicit Euler's 2).
+STABLE_OMEGA_H = {"rk4": 2.0 * math.sqrt(2.0), "euler": 2.0, "implicitfast": 2.0, "discrete": 2.0}
+
+
+def stiffest_mode(device: Device) -> tuple[float, str]:
+    """(ω rad/s, what it is) of the device's fastest dynamics: the strap's ringing in strap
+    mode, the axle's decay rate b/I in rigid mode."""
+    if device.mode == "strap":
+        from .reference import natural_frequency
+        return natural_frequency(device), (
+            f"the strap ringing (k = {device.strap_stiffness:g} N/m between the handle's "
+            f"{device.handle_mass:g} kg and the wheel)")
+    return device.damping / device.inertia, (
+        f"the axle's decay rate b/I ({device.damping:g} N m s on {device.inertia:g} kg m²)")
+
+
+def diverged_message(device: Device, sim: Simulation, what: str, t_bad: float) -> str:
+    """One line: where the run went bad, and the stiffest mode's period against dt."""
+    omega, mode = stiffest_mode(device)
+    line = f"{what} at t = {t_bad:.6g} s: the simulation diverged"
+    limit = STABLE_OMEGA_H[sim.integrator]
+    if omega > 0 and omega * sim.dt > 0.5 * limit:
+        scale = (f"period {2 * math.pi / omega:.3g} s" if device.mode == "strap"
+                 else f"time constant I/b = {1 / omega:.3g} s")
+        line += (f"; the stiffest mode, {mode}, has {scale} against dt = {sim.dt:g} s (ω·dt = "
+                 f"{omega * sim.dt:.3g}; {sim.integrator} needs below {limit:.3g}): lower dt "
+                 f"below {limit / omega:.2g} s or make that mode slower")
+    else:
+        line += f" (dt = {sim.dt:g} s, integrator {sim.integrator}; try a smaller dt)"
+    return line
+
+
+class _Warned(SimulationDiverged):
+    """MuJoCo raised a numerical warning in a run; `simulate` words it for the device."""
+
+    def __init__(self, name: str, time: float):
+        super().__init__(f"MuJoCo reported {name} at t = {time:g} s: the simulation diverged")
+        self.name, self.time = name, time
+
+
+def _check_warnings(data: mujoco.MjData) -> None:
     bad = [w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
            if data.warning[w].number > 0]
     if bad:
-        raise SimulationDiverged(
-            f"MuJoCo reported {bad[0].name} at t = {data.time:g} s: the simulation diverged "
-            f"(likely cause: dt = {sim.dt:g} s is too large for this device and integrator "
-            f"{sim.integrator}; try a smaller dt)")
+        raise _Warned(bad[0].name, float(data.time))
+
+
+def _warned_message(err: _Warned, messages: list[str], device: Device, sim: Simulation) -> str:
+    """The first warning MuJoCo gave (its text and time, e.g. "Nan, Inf or huge value in
+    QVEL at DOF 1 ... Time = 0.0010.") worded for `diverged_message`."""
+    text = messages[0] if messages else err.name
+    found = re.search(r"Time = ([-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)", text)
+    t_bad = float(found.group(1)) if found else err.time
+    what = re.sub(r"\s*The simulation is unstable\.?|\s*Time = [-+0-9.eE]+\.?", "", text).rstrip(". ")
+    return diverged_message(device, sim, f"MuJoCo: {what}", t_bad)
 
 
 def _final_sensors(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
@@ -244,7 +309,7 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
             mujoco.mj_setState(model, data, states[k], STATE_SPEC)
             stepper.step(data, k)
             get(model, data, states[k + 1], STATE_SPEC)
-    _check_warnings(data, sim)
+    _check_warnings(data)
     sensors[n] = _final_sensors(model, data, states[n], controls[n - 1])
     return states, sensors
 
@@ -268,7 +333,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         sensordata = np.empty((1, n, model.nsensordata))
         rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
                         nstep=n, skip_checks=True, state=state, sensordata=sensordata)
-        _check_warnings(data, sim)
+        _check_warnings(data)
         states = np.concatenate((init[None, :], state[0]))
         sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
         return states, sensors
@@ -284,7 +349,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
                         control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
                         skip_checks=True, state=state, sensordata=sensordata)
-        _check_warnings(data, sim)
+        _check_warnings(data)
         states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
         sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
         j = stepper.first_event(states[k:k + c + 1], sensors[k:k + c + 1])
@@ -301,13 +366,12 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     return states, sensors
 
 
-def _check_finite(states: np.ndarray, sim: Simulation) -> None:
+def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:
     ok = np.all(np.isfinite(states), axis=1)
     if not np.all(ok):
         k = int(np.argmin(ok))
-        raise SimulationDiverged(
-            f"the state became non-finite at t = {k * sim.dt:g} s (likely cause: dt = "
-            f"{sim.dt:g} s is too large for integrator {sim.integrator}; try a smaller dt)")
+        raise SimulationDiverged(diverged_message(device, sim, "the state became non-finite",
+                                                  k * sim.dt))
 
 
 def simulate(device: Device = Device(), profile: PulseTrain | None = None,
@@ -358,8 +422,12 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
                                inertia=device.inertia, strap=strap_mode, layout=lay,
                                profile=(drive.base if drive else profile) if stages is not None else None,
                                stages=stages)
-    states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls, stepper)
-    _check_finite(states, sim)
+    with captured_warnings() as messages:
+        try:
+            states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls, stepper)
+        except _Warned as err:
+            raise SimulationDiverged(_warned_message(err, messages, device, sim)) from None
+    _check_finite(states, sim, device)
     applied = states[1:, lay.input_record(actuator)].copy()
     t = sim.times
     qpos = states[:, lay.state_qpos:lay.state_qpos + model.nq]

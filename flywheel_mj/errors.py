@@ -34,3 +34,14 @@ class VideoError(FlywheelError, RuntimeError):
 
 class ReferenceFailed(FlywheelError, RuntimeError):
     """The reference ODE solver could not finish (it reports where it stopped)."""
+
+
+class FlywheelWarning(UserWarning):
+    """Something the run did that the user may not expect (one-line message): a config
+    file with no keys, reps that fall outside the run, a rep cut at t_end."""
+
+
+def warn(message: str) -> None:
+    """Issue a `FlywheelWarning` (the command prints it as one line on stderr)."""
+    import warnings
+    warnings.warn(message, FlywheelWarning, stacklevel=3)

@@ -197,10 +197,15 @@ class Simulation:
         if self.n_steps > 50_000_000:
             raise ParameterError(
                 f"t_end/dt must be at most 5e7 steps (got {self.n_steps})")
+        steps = self.t_end / self.dt
+        if abs(steps - round(steps)) > 1e-9 * max(steps, 1.0):
+            raise ParameterError(
+                f"t_end must be a whole number of steps dt: t_end/dt = {steps:.6g} (t_end = "
+                f"{self.t_end:g} s, dt = {self.dt:g} s); try t_end = {round(steps) * self.dt:.10g} s")
 
     @property
     def n_steps(self) -> int:
-        """Number of steps: t_end/dt rounded to the nearest integer (at least 1)."""
+        """Number of steps t_end/dt (a whole number, checked on construction, at least 1)."""
         return max(1, int(round(self.t_end / self.dt)))
 
     @property

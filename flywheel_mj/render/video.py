@@ -18,7 +18,6 @@ import os
 import re
 import subprocess
 import queue
-import sys
 import tempfile
 import threading
 from dataclasses import dataclass
@@ -71,19 +70,6 @@ def video_format(path, fmt: str | None = None) -> str:
     if fmt not in CODECS:
         raise ParameterError(f"video format must be mp4 or gif (got {fmt!r})")
     return fmt
-
-
-def _bar(total: int, desc: str):
-    """A tqdm bar on stderr that appears only if the clip takes more than 1 s, or None.
-
-    tqdm comes with dm-control (a dependency); without it there is simply no bar.
-    """
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
-    return tqdm(total=total, desc=desc, unit="frame", delay=1.0, file=sys.stderr,
-                leave=False, dynamic_ncols=True)
 
 
 class _Encoder:
@@ -210,7 +196,9 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         from .overlay import Overlay
         drawer = Overlay(traj, times, width, height, curves=curves)
     tmp = _temporary(path, "." + fmt)
-    bar = _bar(len(times), path.name) if progress is True else None
+    if progress is True:
+        from ..progress import bar as progress_bar
+        progress = progress_bar(len(times), "frame", path.name) or False
     writer = encoder = None
     try:
         mediapy = _mediapy()
@@ -222,9 +210,7 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         encoder = _Encoder(writer, drawer)
         for k, frame in enumerate(frames):
             encoder.put((k, frame))
-            if bar is not None:
-                bar.update(1)
-            elif callable(progress):
+            if callable(progress):
                 progress(k + 1, len(times))
         encoder.finish()
         encoder = None
@@ -244,8 +230,6 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         raise
     finally:
         frames.close()  # frees the GL context if the loop stopped early
-        if bar is not None:
-            bar.close()
     return path
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -60,14 +61,8 @@ def _add_common(p, out: str) -> None:
 
 
 def _progress_bar(total: int, unit: str = "strap"):
-    from tqdm import tqdm
-    bar = tqdm(total=total, unit=unit, file=sys.stderr, leave=False, delay=1.0)
-
-    def update(done, _total):
-        bar.update(done - bar.n)
-        if done == total:
-            bar.close()
-    return update
+    from ..progress import bar
+    return bar(total, unit)
 
 
 def run_strap(args) -> int:
@@ -178,6 +173,11 @@ def run_sweep_command(args) -> int:
         check_workers(args.workers)
     axes = [parse_vary(item) for item in args.vary]
     points = math.prod(len(v) for _, v in axes)
+    from ..budget import SWEEP_RUN_OVERHEAD_S, check_batch, estimate
+    from ..config import load_config
+    base = estimate(load_config(args.config, args.assignments))
+    check_batch(points, base["seconds"] + SWEEP_RUN_OVERHEAD_S, 30 * 24, args.out, what="sweep",
+                workers=args.workers or os.cpu_count() or 1)
     t0 = time.perf_counter()
     result = run_sweep(args.config, args.assignments, axes, workers=args.workers, scheduler=args.scheduler,
                        progress=_progress_bar(points, "run"))
@@ -219,6 +219,12 @@ def run_population_command(args) -> int:
                 raise ParameterError(f"--{name} must be ≥ {low} (got {value})")
             spec = spec.replace(**{name: value})
     out = Path(args.out)
+    from ..budget import POPULATION_SECONDS_PER_SIM_SECOND, check_batch
+    path = "fast" if not args.mujoco else config.sim.integrator
+    per_user = POPULATION_SECONDS_PER_SIM_SECOND.get(path, POPULATION_SECONDS_PER_SIM_SECOND["rk4"])
+    columns = len(spec.value_columns) + 6 + 4 * len(config.profile.windows())
+    check_batch(spec.n, per_user * config.sim.t_end, 24 * (columns + 1), out, what="population",
+                workers=1 if not args.mujoco else (args.workers or os.cpu_count() or 1))
     t0 = time.perf_counter()
     with staged_outputs(out) as stage, open(stage / "population.csv", "w", newline="") as table:
         writer = csv.writer(table)
