@@ -26,7 +26,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from .errors import warn
-from .params import Device, ParameterError, Simulation
+from .params import (USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation,
+                     check_number)
 from .profiles import PulseTrain, make_profile
 
 if sys.version_info >= (3, 11):
@@ -95,6 +96,9 @@ def build_profile(workout: dict, *, unit: str = "N m"):
     else:
         if "profile_file" in extra:
             raise ParameterError(f"profile_file applies only to profile = csv (got profile = {kind})")
+        if "amplitude" in w:  # the actuator's range, the bound that matters (README)
+            low, high = USER_FORCE_RANGE if unit == "N" else USER_TORQUE_RANGE
+            check_number("amplitude", w["amplitude"], low, high, unit=unit)
         prof = make_profile(kind, **{k: v for k, v in w.items() if k in PULSE_KEYS})
     if extra.get("fatigue_per_rep"):
         if not isinstance(prof, PulseTrain):

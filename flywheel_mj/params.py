@@ -20,6 +20,8 @@ from .errors import ParameterError  # noqa: F401  (re-exported: its home for cal
 #: The user torque actuator's control range in models/flywheel.xml, N m (for the paths that
 #: do not compile the model; a test pins it to the MJCF).
 USER_TORQUE_RANGE = (-1000.0, 1000.0)
+#: The user force actuator's control range (strap mode), N.
+USER_FORCE_RANGE = (-10000.0, 10000.0)
 
 
 def check_input_range(values, lo: float, hi: float, unit: str) -> None:

@@ -69,6 +69,24 @@ class Trajectory:
         return self.tau_net_step - self.tau_step
 
     @property
+    def tau_viscous_step(self) -> np.ndarray:
+        """(N,) the viscous law −b·ω̄_k at each step's mean speed, N m."""
+        return -self.device.damping * self.omega_mid
+
+    @property
+    def tau_drag_step(self) -> np.ndarray:
+        """(N,) the quadratic drag law −k·ω̄_k|ω̄_k| at each step's mean speed, N m."""
+        w = self.omega_mid
+        return -self.device.drag * w * np.abs(w)
+
+    @property
+    def tau_coulomb_step(self) -> np.ndarray:
+        """(N,) the rest of the axle's torque over each step, N m: the Coulomb friction
+        (−τ_c·sign ω slipping, the sticking torque while stuck), plus the O(h²) by which the
+        integrator's stage-weighted viscous and drag torques differ from the laws at ω̄_k."""
+        return self.tau_friction_step - self.tau_viscous_step - self.tau_drag_step
+
+    @property
     def tau_net(self) -> np.ndarray:
         """Net torque over the step starting at each sample (last one repeated), N m."""
         return _extend(self.tau_net_step)
@@ -124,10 +142,18 @@ class Trajectory:
                 "coulomb": float(d.friction * np.sum(np.abs(np.diff(self.theta))))}
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The CSV columns, name → (N + 1,) array; names carry no units (see `UNITS`)."""
+        """The CSV columns, name → (N + 1,) array; names carry no units (see `UNITS`).
+
+        ``tau_user`` is the sample τ_user(t_k). The torques of the step from t_k to t_k+1
+        (the last row repeats the last step's) add up exactly: ``tau_applied`` (the user
+        torque the integrator applied over the step) + ``tau_viscous`` + ``tau_drag`` +
+        ``tau_coulomb`` = ``tau_net`` = I·Δω/h.
+        """
         return {
             "t": self.t, "theta": self.theta, "omega": self.omega,
-            "tau_user": self.tau_user, "tau_friction": self.tau_friction, "tau_net": self.tau_net,
+            "tau_user": self.tau_user, "tau_applied": _extend(self.tau_step),
+            "tau_viscous": _extend(self.tau_viscous_step), "tau_drag": _extend(self.tau_drag_step),
+            "tau_coulomb": _extend(self.tau_coulomb_step), "tau_net": self.tau_net,
             "L": self.L, "K": self.K, "P": self.P,
             "work": self.work, "dissipated": self.dissipated,
         }
@@ -149,8 +175,8 @@ class Trajectory:
 
 
 #: Unit of each CSV column.
-UNITS = {"t": "s", "theta": "rad", "omega": "rad/s", "tau_user": "N m", "tau_friction": "N m",
-         "tau_net": "N m", "L": "kg m^2/s", "K": "J", "P": "W", "work": "J", "dissipated": "J"}
+UNITS = {"t": "s", "theta": "rad", "omega": "rad/s", "tau_user": "N m", "tau_applied": "N m",
+         "tau_viscous": "N m", "tau_drag": "N m", "tau_coulomb": "N m", "tau_net": "N m", "L": "kg m^2/s", "K": "J", "P": "W", "work": "J", "dissipated": "J"}
 
 
 @dataclass(frozen=True, eq=False)

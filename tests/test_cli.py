@@ -19,7 +19,8 @@ def test_demo_writes_the_seed_workout(tmp_path, capsys):
     with open(out / "trajectory.csv") as f:
         rows = list(csv.reader(f))
     header = rows[0]
-    assert header[:8] == ["t", "theta", "omega", "tau_user", "tau_friction", "tau_net", "L", "K"]
+    assert header[:11] == ["t", "theta", "omega", "tau_user", "tau_applied", "tau_viscous", "tau_drag",
+                           "tau_coulomb", "tau_net", "L", "K"]
     assert "P" in header and len(rows) == 8002  # header + t = 0, 0.001, ..., 8
     data = np.array(rows[1:], dtype=float)
     assert data[0, 0] == 0.0 and data[-1, 0] == pytest.approx(8.0)

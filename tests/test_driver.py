@@ -140,8 +140,28 @@ def test_torque_outside_the_actuator_range_is_refused():
 def test_trajectory_columns_and_units():
     traj = simulate(sim=Simulation(t_end=1.0))
     cols = traj.columns()
-    assert list(cols)[:8] == ["t", "theta", "omega", "tau_user", "tau_friction", "tau_net", "L", "K"]
+    assert list(cols)[:11] == ["t", "theta", "omega", "tau_user", "tau_applied", "tau_viscous",
+                               "tau_drag", "tau_coulomb", "tau_net", "L", "K"]
     assert all(len(v) == 1001 for v in cols.values())
     assert cols["t"][0] == 0.0 and cols["t"][-1] == pytest.approx(1.0)
     np.testing.assert_allclose(cols["L"], 0.18 * cols["omega"])
     np.testing.assert_allclose(cols["P"], cols["tau_user"] * cols["omega"])
+
+
+def test_the_csv_torques_add_up_and_each_is_its_law():
+    """Over every step (the first row too) tau_applied + tau_viscous + tau_drag + tau_coulomb
+    = tau_net, to round-off; without Coulomb friction tau_coulomb is only the O(h²) gap
+    between RK4's stage-weighted damping and the laws at ω̄: about (b + 2k|ω|)·h²·|ω''|/12
+    with |ω''| ≤ 20 rad/s³ in the seed workout, ~1e-7 N m; 1e-6 N m allows for the input's
+    kinks (8e-8 N m measured, with and without Coulomb friction)."""
+    for dev in (Device(drag=1e-3), Device(friction=0.0, drag=1e-3)):
+        cols = simulate(dev, seed_workout(), Simulation()).columns()
+        parts = cols["tau_applied"] + cols["tau_viscous"] + cols["tau_drag"] + cols["tau_coulomb"]
+        np.testing.assert_allclose(parts, cols["tau_net"], rtol=0, atol=1e-12)
+        w = cols["omega"]
+        if dev.friction == 0.0:
+            assert np.max(np.abs(cols["tau_coulomb"])) < 1e-6
+        else:
+            slipping = np.abs(w[:-1]) > 1e-2
+            np.testing.assert_allclose(cols["tau_coulomb"][:-1][slipping],
+                                       -dev.friction * np.sign(w[:-1][slipping]), atol=1e-6)

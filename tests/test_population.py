@@ -10,7 +10,7 @@ from flywheel_mj.cli import main
 from flywheel_mj.config import build_profile, load_config
 from flywheel_mj.driver import simulate
 from flywheel_mj.metrics import session_metrics
-from flywheel_mj.params import USER_TORQUE_RANGE, Device, ParameterError, Simulation
+from flywheel_mj.params import USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation
 from flywheel_mj.reference import solve
 from flywheel_mj.studies.fast import BatchMetrics, InputBatch, metric_row, run_fast
 from flywheel_mj.studies.parallel import SKETCH_ALPHA, Summary
@@ -90,8 +90,12 @@ def test_input_range_is_the_mjcf_actuators_and_both_paths_refuse_beyond_it():
     from flywheel_mj.model import USER_TORQUE, compile_model
     model = compile_model(Device())
     assert tuple(model.actuator_ctrlrange[model.actuator(USER_TORQUE).id]) == USER_TORQUE_RANGE
+    assert tuple(model.actuator_ctrlrange[model.actuator("user_force").id]) == USER_FORCE_RANGE
     sim = Simulation(integrator="euler", input="held", t_end=0.5)
-    profiles = [build_profile(dict(SEED_LIKE, amplitude=1500.0))]
+    with pytest.raises(ParameterError, match=r"amplitude must be finite and in \[-1000, 1000\] N m"):
+        build_profile(dict(SEED_LIKE, amplitude=1500.0))  # the config refuses it first
+    from flywheel_mj.profiles import make_profile
+    profiles = [make_profile("sine", amplitude=1500.0, rep_duration=2.0, reps=3, rest=0.5)]
     for bank in (False, True):
         with pytest.raises(ParameterError, match=r"amplitude: the user input must stay within \[-1000, 1000\] N m"):
             _fast(profiles, Device(), sim, bank=bank)

@@ -21,6 +21,7 @@ the process (``mujoco.Renderer`` made directly, dm_control) are not changed.
 from __future__ import annotations
 
 import ctypes
+import contextlib
 import glob
 import importlib
 import os
@@ -107,6 +108,10 @@ def context_class():
     module = getattr(cls, "__module__", "") or ""
     name = module.rsplit(".", 1)[-1] if module.startswith("mujoco.") else module
     wanted = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if wanted == "glfw" and _headless():
+        raise RenderUnavailable("MUJOCO_GL=glfw renders through a window and needs a display "
+                                "(DISPLAY and WAYLAND_DISPLAY are unset): unset MUJOCO_GL, or "
+                                "set it to egl or osmesa")
     if name == "glfw" and _headless():
         for alt in ([wanted] if wanted in CANDIDATES else []) + [c for c in CANDIDATES if c != wanted]:
             platform = os.environ.get("PYOPENGL_PLATFORM", "")
@@ -121,6 +126,16 @@ def context_class():
             except Exception:  # noqa: BLE001 (ImportError, OSError, ctypes errors)
                 continue
     return cls, name or "none"
+
+
+def _probe_class(cls):
+    """`cls` whose finalizer tolerates a half-built context: MuJoCo's OSMesa context frees
+    `_context` in ``__del__``, which a constructor that failed never set, so the failure's
+    one-line message would be followed by an "Exception ignored in __del__" traceback."""
+    def __del__(self):
+        with contextlib.suppress(AttributeError):
+            cls.__del__(self)
+    return type(f"Probe{cls.__name__}", (cls,), {"__del__": __del__} if hasattr(cls, "__del__") else {})
 
 
 def require_backend() -> str:
@@ -146,7 +161,7 @@ def require_backend() -> str:
         if cls is None:
             raise RenderUnavailable(_message(name, "MuJoCo has no OpenGL context class"))
         try:
-            ctx = cls(8, 8)
+            ctx = _probe_class(cls)(8, 8)
             try:
                 ctx.make_current()
             finally:

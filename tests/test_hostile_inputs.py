@@ -1,0 +1,209 @@
+"""Hostile and mistaken input through the command, one process per input, as a user runs it.
+
+For every row: exit code 2, exactly one line on stderr (no traceback), the expected words in
+it, and no file left behind, neither in the output folder nor in the working folder (MuJoCo's
+MUJOCO_LOG.TXT included). The rows run two at a time (the machine has 2 cores).
+"""
+
+import os
+import resource
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+SIM = ["simulate"]
+FILES = {
+    "bad.toml": "[device\ninertia = 1\n",
+    "table.toml": "[gearbox]\nratio = 3\n",
+    "key.toml": "[device]\nmass = 3\n",
+    "type.toml": "[device]\ninertia = \"heavy\"\n",
+    "scalar.toml": "device = 3\n",
+    "profile.csv": "t,tau\n0,0\n1,nan\n",
+    "short.csv": "t,tau\n0,0\n",
+    "text.csv": "t,tau\n0,zero\n1,1\n",
+    "impulses.txt": "0.1\n-0.2\n0.1\n",
+    "empty.txt": "",
+}
+
+ROWS = [
+    # device parameters
+    (SIM + ["--set", "inertia=0"], "inertia"),
+    (SIM + ["--set", "inertia=-1"], "inertia"),
+    (SIM + ["--set", "inertia=nan"], "inertia"),
+    (SIM + ["--set", "inertia=inf"], "inertia"),
+    (SIM + ["--set", "inertia=abc"], "inertia"),
+    (SIM + ["--set", "inertia=0x10"], "decimal"),
+    (SIM + ["--set", "inertia=1_000"], "decimal"),
+    (SIM + ["--set", "inertia=true"], "inertia"),
+    (SIM + ["--set", "inertia=[1]"], "inertia"),
+    (SIM + ["--set", "damping=-0.1"], "damping"),
+    (SIM + ["--set", "friction=1e9"], "friction"),
+    (SIM + ["--set", "drag=-1e-4"], "drag"),
+    (SIM + ["--set", "drag=nan"], "drag"),
+    (SIM + ["--set", "pulley_radius=0"], "pulley_radius"),
+    (SIM + ["--set", "handle_mass=0"], "handle_mass"),
+    (SIM + ["--set", "strap_stiffness=-5"], "strap_stiffness"),
+    (SIM + ["--set", "strap_length=0"], "strap_length"),
+    (SIM + ["--set", "mode=elastic"], "mode"),
+    (SIM + ["--set", "strap_model=spring"], "strap_model"),
+    # simulation
+    (SIM + ["--set", "dt=0"], "dt"),
+    (SIM + ["--set", "dt=1"], "dt"),
+    (SIM + ["--set", "dt=0.003"], "whole number of steps"),
+    (SIM + ["--set", "dt=0.1", "--set", "t_end=0.05"], "dt"),
+    (SIM + ["--set", "t_end=0"], "t_end"),
+    (SIM + ["--set", "t_end=2e5"], "t_end"),
+    (SIM + ["--set", "t_end=9e4"], "steps"),
+    (SIM + ["--set", "integrator=verlet"], "integrator"),
+    (SIM + ["--set", "input=smooth"], "input"),
+    (SIM + ["--set", "events=maybe"], "events"),
+    (SIM + ["--set", "omega0=1e5"], "omega0"),
+    (SIM + ["--set", "theta0=nan"], "theta0"),
+    (SIM + ["--set", "mode=strap", "--set", "theta0=1"], "theta0"),
+    # the workout
+    (SIM + ["--set", "amplitude=nan"], "amplitude"),
+    (SIM + ["--set", "amplitude=5000"], "amplitude"),
+    (SIM + ["--set", "mode=strap", "--set", "amplitude=2e4"], "amplitude"),
+    (SIM + ["--set", "profile=bogus"], "profile"),
+    (SIM + ["--set", "rep_duration=0"], "rep_duration"),
+    (SIM + ["--set", "rep_starts=[3, 1]"], "rep_starts"),
+    (SIM + ["--set", "reps=-1"], "reps"),
+    (SIM + ["--set", "reps=3", "--set", "rest=-1"], "rest"),
+    (SIM + ["--set", "fatigue_per_rep=2"], "fatigue_per_rep"),
+    (SIM + ["--set", "drive=bogus"], "drive"),
+    (SIM + ["--set", "drive=force_velocity", "--set", "omega_max=-1"], "omega_max"),
+    (SIM + ["--set", "omega_max=20"], "omega_max"),
+    (SIM + ["--set", "noise_std=-1"], "noise_std"),
+    (SIM + ["--set", "brake_amplitude=1", "--set", "brake_duration=-1"], "brake_duration"),
+    (SIM + ["--set", "profile=csv"], "profile_file"),
+    (SIM + ["--set", "profile=csv", "--set", "profile_file=missing.csv"], "missing.csv"),
+    (SIM + ["--set", "profile=csv", "--set", "profile_file=profile.csv"], "profile_file"),
+    (SIM + ["--set", "profile=csv", "--set", "profile_file=short.csv"], "short.csv"),
+    (SIM + ["--set", "profile=csv", "--set", "profile_file=text.csv"], "text.csv"),
+    # keys and config files
+    (SIM + ["--set", "foo=1"], "foo"),
+    (SIM + ["--set", "device.foo=1"], "foo"),
+    (SIM + ["--set", "gearbox.inertia=1"], "gearbox"),
+    (SIM + ["--set", "noequals"], "KEY=VALUE"),
+    (SIM + ["--config", "missing.toml"], "missing.toml"),
+    (SIM + ["--config", "bad.toml"], "TOML"),
+    (SIM + ["--config", "table.toml"], "gearbox"),
+    (SIM + ["--config", "key.toml"], "mass"),
+    (SIM + ["--config", "type.toml"], "inertia"),
+    (SIM + ["--config", "scalar.toml"], "table"),
+    # runs that would exhaust the machine or blow up
+    (SIM + ["--set", "t_end=2e4"], "memory"),
+    (SIM + ["--set", "inertia=1e-9", "--set", "integrator=euler"], "memory"),
+    (SIM + ["--set", "mode=strap", "--set", "handle_mass=1e-9"], "period"),
+    (SIM + ["--set", "inertia=1e-6"], "time constant"),
+    # render
+    (["render", "--camera", "sideways"], "camera"),
+    (["render", "--fps", "0"], "fps"),
+    (["render", "--width", "5000"], "width"),
+    (["render", "--camera", "top", "--check"], "front"),
+    (["render", "--format", "avi"], "format"),
+    (["render", "--width", "abc"], "width"),
+    # other commands
+    (["validate", "--json", "nowhere/table.json"], "nowhere"),
+    (["validate", "--json", "."], "folder"),
+    (["study", "population", "--n", "0"], "--n"),
+    (["study", "population", "--n", "1000000000"], "disk"),
+    (["study", "sweep", "--vary", "bogus"], "vary"),
+    (["study", "strap", "--stiffness", "1:2"], "stiffness"),
+    (["fit", "missing.csv"], "missing.csv"),
+    (["fit", "empty.txt", "--impulses-per-rev", "1", "--inertia", "0.1"], "empty.txt"),
+    (["fit", "impulses.txt", "--impulses-per-rev", "1", "--inertia", "0.1"], "interval"),
+    (["design", "--shape", "bogus"], "shape"),
+    ([], "command"),
+    (["bogus"], "bogus"),
+]
+
+
+def _run(tmp_path_factory, argv, env_extra=None):
+    work = tmp_path_factory.mktemp("hostile")
+    for name, text in FILES.items():
+        (work / name).write_text(text)
+    before = set(os.listdir(work))
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(env_extra or {})
+    out = work / "out"
+    needs_out = argv and argv[0] in ("simulate", "render", "study", "fit", "design")
+    args = [sys.executable, "-m", "flywheel_mj", *argv] + (["--out", str(out)] if needs_out else [])
+    proc = subprocess.run(args, cwd=work, env=env, capture_output=True, text=True, timeout=300)
+    left = sorted(set(os.listdir(work)) - before)
+    return proc, left
+
+
+def _assert_refused(proc, left, needle):
+    err = proc.stderr
+    assert proc.returncode == 2, (proc.returncode, err[-500:])
+    assert "Traceback" not in err and err.count("\n") == 1 and err.endswith("\n"), err
+    assert err.startswith("flywheel-mj: error:"), err
+    assert needle.lower() in err.lower(), err
+    assert left == [], left  # no output folder, no MUJOCO_LOG.TXT, no stray file
+
+
+def test_at_least_sixty_hostile_inputs_each_exit_2_with_one_line_and_no_file(tmp_path_factory):
+    assert len(ROWS) >= 60
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(lambda row: _run(tmp_path_factory, row[0]), ROWS))
+    failures = []
+    for (argv, needle), (proc, left) in zip(ROWS, results):
+        try:
+            _assert_refused(proc, left, needle)
+        except AssertionError as err:
+            failures.append((argv, str(err)[:300]))
+    assert not failures, failures
+
+
+@pytest.mark.parametrize("backend,needle", [("bogus", "MUJOCO_GL"), ("glfw", "display"),
+                                            ("osmesa", "osmesa")])
+def test_a_gl_backend_that_cannot_work_is_one_line(tmp_path_factory, backend, needle):
+    """MUJOCO_GL naming nothing, GLFW without a display, OSMesa where its library is
+    missing (this machine has none; skipped where it does): one line, no clean-up traceback."""
+    if backend == "osmesa":
+        import ctypes.util
+        if ctypes.util.find_library("OSMesa"):
+            pytest.skip("OSMesa is installed here")
+    proc, left = _run(tmp_path_factory, ["render", "--set", "t_end=0.2"], {"MUJOCO_GL": backend})
+    _assert_refused(proc, left, needle)
+
+
+@pytest.mark.parametrize("assignment", ["t_end=2e4", "inertia=1e-9"])
+def test_the_memory_refusal_comes_before_any_large_allocation(tmp_path, assignment):
+    """Under an address-space limit of 2 GiB (`resource.setrlimit`), a run that needs tens of
+    GB is refused with the estimate, not killed or ended by a MemoryError traceback."""
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
+    proc = subprocess.run([sys.executable, "-m", "flywheel_mj", "simulate", "--set", assignment,
+                           "--set", "integrator=euler", "--out", str(tmp_path / "out")],
+                          cwd=tmp_path, preexec_fn=limit, capture_output=True, text=True, timeout=120)
+    _assert_refused(proc, sorted(os.listdir(tmp_path)), "memory")
+    assert "GB available" in proc.stderr
+
+
+def test_sigterm_and_sighup_leave_nothing_behind(tmp_path):
+    """A long render stopped by SIGTERM or SIGHUP cleans up as Ctrl-C does: no staging folder,
+    no partial clip; a staging folder left by a dead process is removed by the next run."""
+    import signal
+    import time
+    out = tmp_path / "out"
+    out.mkdir()
+    stale = out / ".flywheel-staging-999999999-abc"   # no such process
+    stale.mkdir()
+    (stale / "workout.part.mp4").write_bytes(b"x" * 1000)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        proc = subprocess.Popen([sys.executable, "-m", "flywheel_mj", "render", "--set", "t_end=30",
+                                 "--out", str(out)], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+        deadline = time.time() + 60
+        while time.time() < deadline and not any(p.name.startswith(".flywheel-staging-")
+                                                 and p != stale for p in out.iterdir()):
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.send_signal(sig)
+        err = proc.communicate(timeout=60)[1]
+        assert proc.returncode == 128 + sig, err
+        assert err.strip().splitlines()[-1] == f"flywheel-mj: stopped by {signal.Signals(sig).name}"
+        assert sorted(p.name for p in out.iterdir()) == [], list(out.iterdir())
