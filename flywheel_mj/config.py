@@ -139,6 +139,9 @@ def _table_of(key: str) -> tuple[str, str]:
 
 
 _NON_DECIMAL = re.compile(r"^[+-]?0[xob]|^[+-]?\d[\d_]*_\d", re.IGNORECASE)
+#: A TOML line `key = 0x10` (or 0o, 0b, or digits with _ separators), outside strings.
+_NON_DECIMAL_VALUE = re.compile(r"^\s*([A-Za-z0-9_.\-]+)\s*=\s*([+-]?(?:0[xob][0-9a-f_]+|\d[\d_]*_\d[\d_.eE+-]*))\s*(?:#.*)?$",
+                                re.IGNORECASE)
 
 
 def parse_value(text: str, key: str = "value") -> Any:
@@ -168,13 +171,19 @@ def read_toml(path: str | Path, extra: tuple[str, ...] = ()) -> dict[str, dict[s
     named in `extra` (e.g. ``population``) are returned as they are, for their owner to check."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))  # a byte-order mark is fine
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is fine
+        raw = tomllib.loads(text)
     except FileNotFoundError:
         raise ParameterError(f"config: file not found: {path}") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"config: cannot read {path}: {err}") from None
     except tomllib.TOMLDecodeError as err:
         raise ParameterError(f"config: {path} is not valid TOML: {err}") from None
+    for line in text.splitlines():
+        found = _NON_DECIMAL_VALUE.match(line)
+        if found:
+            raise ParameterError(f"config: {found.group(1)} in {path}: numbers must be decimal, "
+                                 f"like 16 or 1.6e1 (got {found.group(2)!r})")
     if not raw:
         warn(f"config: {path} holds no keys: the defaults are used")
     out: dict[str, dict[str, Any]] = {}
