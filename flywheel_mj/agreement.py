@@ -57,13 +57,14 @@ def compare(traj: Trajectory, ref) -> Agreement:
 def reference_for(traj: Trajectory, profile, *, omega0: float | None = None):
     """The ODE reference for `traj`'s device, profile, times and input mode: the 1-DOF
     stick-slip ODE (rigid mode) or the 2-DOF strap ODE with slack and turnaround events."""
-    from .reference import solve, solve_strap
     omega0 = float(traj.omega[0]) if omega0 is None else omega0
     if traj.device.mode == "strap":
+        from .reference import solve_strap  # scipy's integrators: only the strap needs them
         return solve_strap(traj.device, profile, traj.t, input=traj.sim.input, dt=traj.sim.dt,
                            omega0=omega0, x0=float(traj.x[0]), v0=float(traj.v[0]))
     # One-stage integrators see τ(t_k) only; with input = continuous their reference
     # is still the continuous ODE, against which they are first order.
+    from .reference import solve
     ref = solve(traj.device, profile, traj.t, input=traj.sim.input, dt=traj.sim.dt, omega0=omega0)
     theta0 = float(traj.theta[0])
     return dataclasses.replace(ref, theta=ref.theta + theta0) if theta0 else ref

@@ -8,21 +8,15 @@ from pathlib import Path
 from .trajectory import Trajectory
 
 
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    return plt
-
-
 def workout_figure(traj: Trajectory, *, reference=None, title: str | None = None):
     """A matplotlib Figure of `traj`, rep windows shaded.
 
     `reference`: an optional object with arrays ``t`` and ``omega`` (e.g. the ODE
     solution) drawn dashed over ω.
     """
-    plt = _pyplot()
-    fig, axs = plt.subplots(4, 1, figsize=(9, 10), sharex=True, constrained_layout=True)
+    from matplotlib.figure import Figure  # not pyplot: no backend, no global figure state
+    fig = Figure(figsize=(9, 10), layout="constrained")
+    axs = fig.subplots(4, 1, sharex=True)
     t = traj.t
     axs[0].plot(t, traj.omega, color="navy", label="MuJoCo")
     if reference is not None:
@@ -58,10 +52,5 @@ def workout_figure(traj: Trajectory, *, reference=None, title: str | None = None
 
 def save_workout_figure(traj: Trajectory, path: str | Path, **kwargs) -> Path:
     """Save the four-panel figure as PNG at `path`."""
-    plt = _pyplot()
-    fig = workout_figure(traj, **kwargs)
-    try:
-        fig.savefig(path, dpi=110)
-    finally:
-        plt.close(fig)
+    workout_figure(traj, **kwargs).savefig(path, dpi=110)
     return Path(path)

@@ -151,6 +151,43 @@ def turnaround_bound(dev: Device, ref, dt: float) -> float:
     return float(np.sum(2 * dev.strap_damping * dev.pulley_radius**2 * omegas * dt / dev.inertia))
 
 
+def independent_balance(traj) -> tuple[float, float]:
+    """(|W − ΔK − D_laws|, its bound), J, for a rigid run, each term measured on its own:
+    W = Σ h·τ̄_k·ω̄_k from the torque the integrator applied, ΔK from the end speeds, and
+    D_laws the losses integrated law by law from the samples (`Trajectory.axle_losses`:
+    the trapezoid rule on bω² + k|ω|³, τ_c·Σ|Δθ|), not as the rest of I·Δω. They close only
+    if MuJoCo applied the torque and the losses the laws say. The bound adds:
+
+    - the trapezoid rule's error on the loss power p and on the user's power τω, each
+      (h/12)·Σ|Δ²(·)| over the samples, twice (W uses the same mean-speed weights);
+    - for the one-stage integrators, which apply the damping at the step's end speed
+      (implicitly) and advance θ with it, not with the mean speed the estimators use:
+      Σ h·((b + 2k|ω̄|)·|ω̄| + τ_c)·|Δω|/2, first order in h, twice;
+    - with the fixed step (events off), the Coulomb torque over one step at each stop
+      inside a step, τ_c·h·max|ω| (none once stops are located);
+    - round-off, 1e-12 of ∫|P|dt.
+    """
+    d, h, sim = traj.device, traj.dt, traj.sim
+    w = np.abs(traj.omega)
+    residual = abs(float(traj.work[-1]) - float(traj.K[-1] - traj.K[0])
+                   - sum(traj.axle_losses().values()))
+
+    def trapezoid_error(f):
+        return h / 12.0 * float(np.sum(np.abs(np.diff(f, 2)))) if f.size > 2 else 0.0
+    bound = 2.0 * (trapezoid_error(d.damping * w**2 + d.drag * w**3)
+                   + trapezoid_error(traj.tau_user * traj.omega))
+    if sim.integrator != "rk4":
+        wm = np.abs(traj.omega_mid)
+        per_speed = (d.damping + 2 * d.drag * wm) * wm + d.friction
+        bound += 2.0 * float(np.sum(h * per_speed * 0.5 * np.abs(np.diff(traj.omega))))
+    if sim.events == "off":
+        moving = w > 0.0
+        stops = int(np.count_nonzero(moving[:-1] & ~moving[1:]))
+        bound += d.friction * h * stops * float(np.max(w))
+    scale = float(np.sum(np.abs(traj.tau_step * traj.omega_mid)) * h)
+    return residual, bound + 1e-12 * max(scale, 1.0)
+
+
 @dataclass(frozen=True)
 class Check:
     name: str
@@ -180,6 +217,8 @@ class Row:
     n_stops: int = 0          #: slip → stick transitions in the reference
     omega_scale: float = 0.0  #: max |ω_ref|, rad/s
     bound: float = float("nan")  #: rad/s, the derived error bound of yo-yo and stiff rows
+    balance_laws: float = 0.0       #: J, |W − ΔK − D| with D law by law (`independent_balance`)
+    balance_laws_bound: float = 1.0  #: J, its derived bound
     checks: list[Check] = field(default_factory=list)
 
     @property
@@ -223,6 +262,9 @@ def checks_for(scn: Scenario, row: Row) -> list[Check]:
     scale = max(row.work_scale, 1.0)
     out.append(Check("balance residual / max(∫|P|dt, 1 J)", row.balance_residual / scale, 0.0, 1e-9,
                      "W = ΔK + D holds to round-off when the work estimator matches the integrator"))
+    out.append(Check("|W − ΔK − D_laws| / its bound", row.balance_laws / row.balance_laws_bound, 0.0, 1.0,
+                     "the work of the applied torque, ΔK and each loss law integrated on its own "
+                     "close within the trapezoid rule's error: MuJoCo applied the laws' torques"))
     if lossless and getattr(scn.profile, "starts", None) == ():
         out.append(Check("max |ω − ω0| (rad/s)", row.max_abs_omega, 0.0, 0.0,
                          "no torque, no loss: every integrator must keep ω exactly"))
@@ -330,11 +372,13 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
     residual = (abs(traj.work[-1] - (traj.K[-1] - traj.K[0])) if lossless
                 else traj.balance_residual())
     stuck = agree.reference.stuck
+    laws, laws_bound = independent_balance(traj) if scn.device.mode == "rigid" else (0.0, 1.0)
     row = Row(scn.name, integrator, input_mode, events, scn.reference, agree.max_abs_omega,
               agree.max_rel_omega, agree.max_rel_kinetic, residual, work_scale,
               _observed_order(scn, integrator, input_mode, events) if with_order else None,
               n_stops=int(np.count_nonzero(~stuck[:-1] & stuck[1:])),
-              omega_scale=float(np.max(np.abs(agree.reference.omega))))
+              omega_scale=float(np.max(np.abs(agree.reference.omega))),
+              balance_laws=laws, balance_laws_bound=laws_bound)
     if scn.kind == "yo-yo":
         row.bound = (ringing_bound if events == "locate" else turnaround_bound)(
             scn.device, agree.reference, DT)

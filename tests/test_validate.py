@@ -95,3 +95,27 @@ def test_strap_rows(report):
     for row in rows(report, "strap, stiff vs rigid", "rk4"):
         assert row.max_abs_omega <= row.bound == pytest.approx(validate.stiff_bound(
             validate.STIFF, 15.0, 2.0))
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+def test_the_independent_balance_catches_a_wrong_torque(integrator):
+    """The rigid balance is checked with each term measured on its own: the work of the
+    applied torque, ΔK, and each loss law integrated from the samples. It holds for the
+    run as MuJoCo made it, and fails by orders of magnitude for a record whose torque is
+    doubled or whose damping is off by 10% (the old residual, D taken as the rest of I·Δω,
+    is round-off for both)."""
+    import dataclasses
+
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.params import Device, Simulation
+    traj = simulate(Device(drag=1e-3), sim=Simulation(integrator=integrator))
+    residual, bound = validate.independent_balance(traj)
+    assert residual <= bound
+    doubled = dataclasses.replace(traj, tau_step=2.0 * traj.tau_step)
+    assert doubled.balance_residual() < 1e-9  # D as the rest of I·Δω absorbs any torque
+    residual, bound = validate.independent_balance(doubled)
+    assert residual > 100 * bound
+    wrong_b = dataclasses.replace(traj, device=traj.device.replace(damping=1.1 * traj.device.damping))
+    assert wrong_b.balance_residual() < 1e-9  # the construction cannot see it
+    residual, bound = validate.independent_balance(wrong_b)
+    assert residual > 10 * bound
