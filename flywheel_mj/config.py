@@ -28,7 +28,7 @@ from typing import Any, Iterable
 from .errors import warn
 from .params import (USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation,
                      check_number)
-from .profiles import PulseTrain, make_profile
+from .profiles import SEED_TORQUE, PulseTrain, make_profile
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -48,8 +48,6 @@ TABLES = {"device": DEVICE_KEYS, "workout": WORKOUT_KEYS, "simulation": SIMULATI
 #: Tables that belong to another command: a run that does not use them accepts and ignores
 #: them, so one file can serve `simulate` and `study population`.
 COMMAND_TABLES = ("population",)
-#: The seed's pulse amplitude, N m.
-SEED_TORQUE = 1.8
 WORKOUT_DEFAULTS = {"profile": "sine", "amplitude": SEED_TORQUE, "rep_duration": 2.0}
 
 

@@ -120,10 +120,11 @@ def _instance(model: mujoco.MjModel, name: str) -> int:
 
 
 def configure(model: mujoco.MjModel, sim: Simulation) -> None:
-    """Set timestep, integrator and the friction time constant from `sim` (no recompile)."""
+    """Set timestep, integrator and the friction time constant from `sim` (no recompile),
+    the latter on every DOF with friction (the device's hinge; every hinge of a bank)."""
     model.opt.timestep = sim.dt
     model.opt.integrator = INTEGRATOR_ENUM[sim.integrator]
-    model.dof_solref[model.joint(HINGE).dofadr[0], 0] = FRICTION_TIMECONST_STEPS * sim.dt
+    model.dof_solref[model.dof_frictionloss > 0, 0] = FRICTION_TIMECONST_STEPS * sim.dt
 
 
 def needs_stage_input(sim: Simulation) -> bool:
@@ -249,7 +250,9 @@ class _Warned(SimulationDiverged):
         self.name, self.time = name, time
 
 
-def _check_warnings(data: mujoco.MjData) -> None:
+def check_warnings(data: mujoco.MjData) -> None:
+    """Raise `SimulationDiverged` (naming MuJoCo's warning and the time) if a step of `data`
+    raised one of MuJoCo's numerical warnings (bad qacc, qvel, qpos or ctrl)."""
     bad = [w for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL,
                        mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADCTRL)
            if data.warning[w].number > 0]
@@ -309,7 +312,7 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
             mujoco.mj_setState(model, data, states[k], STATE_SPEC)
             stepper.step(data, k)
             get(model, data, states[k + 1], STATE_SPEC)
-    _check_warnings(data)
+    check_warnings(data)
     sensors[n] = _final_sensors(model, data, states[n], controls[n - 1])
     return states, sensors
 
@@ -333,7 +336,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         sensordata = np.empty((1, n, model.nsensordata))
         rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
                         nstep=n, skip_checks=True, state=state, sensordata=sensordata)
-        _check_warnings(data)
+        check_warnings(data)
         states = np.concatenate((init[None, :], state[0]))
         sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
         return states, sensors
@@ -349,7 +352,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
                         control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
                         skip_checks=True, state=state, sensordata=sensordata)
-        _check_warnings(data)
+        check_warnings(data)
         states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
         sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
         j = stepper.first_event(states[k:k + c + 1], sensors[k:k + c + 1])

@@ -19,6 +19,8 @@ import numpy as np
 from .params import ParameterError, check_number
 
 
+#: The seed workout's pulse amplitude, N m: the one home of the number 1.8.
+SEED_TORQUE = 1.8
 MAX_AMPLITUDE = 1e5  # |τ0| in N m (or N); far above any human, below float trouble
 
 
@@ -40,7 +42,7 @@ class Pulse:
 class SinePulse(Pulse):
     """τ = amplitude · sin(π u / duration) for 0 ≤ u ≤ duration (half a sine wave)."""
 
-    amplitude: float = 1.8
+    amplitude: float = SEED_TORQUE
     duration: float = 2.0
 
     def __post_init__(self):
@@ -56,7 +58,7 @@ class SinePulse(Pulse):
 class ConstantPulse(Pulse):
     """τ = amplitude for 0 ≤ u < duration (a step on, a step off)."""
 
-    amplitude: float = 1.8
+    amplitude: float = SEED_TORQUE
     duration: float = 2.0
 
     def __post_init__(self):
@@ -71,7 +73,7 @@ class ConstantPulse(Pulse):
 class TrapezoidPulse(Pulse):
     """Linear rise over `rise` s, `hold` s at amplitude, linear fall over `fall` s."""
 
-    amplitude: float = 1.8
+    amplitude: float = SEED_TORQUE
     rise: float = 0.4
     hold: float = 1.2
     fall: float = 0.4
@@ -168,7 +170,7 @@ def zero_profile() -> PulseTrain:
 
 def seed_workout() -> PulseTrain:
     """The seed workout: three 2 s sine pulses of 1.8 N m starting at 0, 2.5 and 5 s."""
-    return PulseTrain(SinePulse(1.8, 2.0), (0.0, 2.5, 5.0))
+    return PulseTrain(SinePulse(SEED_TORQUE, 2.0), (0.0, 2.5, 5.0))
 
 
 def make_profile(kind: str = "sine", *, amplitude: float = 1.8, rep_duration: float = 2.0,

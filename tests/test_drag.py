@@ -149,13 +149,13 @@ def test_mujoco_native_drag_matches_the_closed_form(device):
 def test_the_fast_path_steps_drag_exactly_as_the_reference():
     """The population's vectorized held step with drag equals the reference's held solution
     (both exact; they share the Riccati forms, so to round-off), through stops and reversals."""
-    from flywheel_mj.studies.fast import BatchMetrics, InputBatch, run_fast
+    from flywheel_mj.studies.fast import BatchMetrics, InputBatch, run_batch
     dev = Device(friction=0.3, drag=2e-3)
     sim = Simulation(t_end=12.0, input="held")
     p = build_profile(dict(profile="sine", amplitude=1.0, rep_duration=1.0, reps=3, rest=2.5,
                            brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3, noise_seed=1))
     batch = InputBatch.from_profiles([p], sim.t_end)
-    omega = run_fast(batch, dev, sim, BatchMetrics(batch.windows(), sim, dev.inertia), keep_omega=True)
+    omega = run_batch(batch, dev, sim, BatchMetrics(batch.windows(), sim, dev.inertia), keep_omega=True)
     ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
     assert np.count_nonzero(ref.omega == 0.0) > 100
     np.testing.assert_allclose(omega[:, 0], ref.omega, rtol=0, atol=1e-13)

@@ -12,7 +12,7 @@ from flywheel_mj.driver import simulate
 from flywheel_mj.metrics import session_metrics
 from flywheel_mj.params import USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation
 from flywheel_mj.reference import solve
-from flywheel_mj.studies.fast import BatchMetrics, InputBatch, metric_row, run_fast
+from flywheel_mj.studies.fast import BatchMetrics, InputBatch, metric_row, run_batch
 from flywheel_mj.studies.parallel import SKETCH_ALPHA, Summary
 from flywheel_mj.studies.population import (PopulationSpec, disagreement_tolerance, load_population,
                                             reversals, run_bank, run_population, user_values)
@@ -32,7 +32,7 @@ FV_USERS = [dict(SEED_LIKE, drive="force_velocity", omega_max=20.0),
 def _fast(profiles, device, sim, *, bank=False):
     batch = InputBatch.from_profiles(profiles, sim.t_end)
     metrics = BatchMetrics(batch.windows(), sim, device.inertia)
-    omega = None if bank else run_fast(batch, device, sim, metrics, keep_omega=True)
+    omega = None if bank else run_batch(batch, device, sim, metrics, keep_omega=True)
     if bank:
         run_bank(batch, device, sim, metrics)
     return batch, omega, metrics.result()

@@ -315,7 +315,7 @@ class HeldStepper:
         return w1
 
 
-def run_fast(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = False):
+def run_batch(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = False):
     """Integrate every user of `batch` over sim's grid (held input), feeding `metrics`
     (a `BatchMetrics`) block by block. Returns ω (n_steps + 1, n) if keep_omega, else None."""
     n, h = sim.n_steps, sim.dt

@@ -35,8 +35,9 @@ import numpy as np
 from ..config import build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
 from ..params import ParameterError, check_input_range, check_number
+from ..profiles import SEED_TORQUE
 from .fast import (BLOCK, REP_METRICS, SESSION_METRICS, BatchMetrics, InputBatch,
-                   drive_torque, metric_row, run_fast)
+                   drive_torque, metric_row, run_batch)
 from .parallel import Summary, ordered_map
 
 DISTRIBUTIONS = {"constant": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std"),
@@ -48,7 +49,7 @@ DRAWABLE = ("amplitude", "rep_duration", "rest", "rise", "fall", "fatigue_per_re
 OPTIONS = {"seed": 0, "n": 1000, "check_users": 4, "chunk": 1000}
 #: The population when the config has no [population] table: seed-like users.
 DEFAULT_TABLE = {
-    "amplitude": {"dist": "normal", "mean": 1.8, "std": 0.25, "min": 0.5, "max": 3.0},
+    "amplitude": {"dist": "normal", "mean": SEED_TORQUE, "std": 0.25, "min": 0.5, "max": 3.0},
     "fatigue_per_rep": {"dist": "uniform", "low": 0.0, "high": 0.1},
     "rep_duration": {"dist": "normal", "mean": 2.0, "std": 0.1, "min": 1.7, "max": 2.2},
     "rest": {"dist": "normal", "mean": 0.5, "std": 0.1, "min": 0.2, "max": 0.7},
@@ -232,16 +233,14 @@ def bank_model(device, size: int):
 
 
 def run_bank(batch, device, sim, metrics) -> None:
-    """`fast.run_fast`'s loop in MuJoCo: every user of `batch` in one bank model, one
+    """`fast.run_batch`'s loop in MuJoCo: every user of `batch` in one bank model, one
     `mj_step` per time step (held input: ctrl from the input and ω at the step's start)."""
     import mujoco
 
-    from ..driver import FRICTION_TIMECONST_STEPS, INTEGRATOR_ENUM, SimulationDiverged
+    from ..driver import SimulationDiverged, captured_warnings, check_warnings, configure
 
     model = copy.copy(bank_model(device, batch.n))
-    model.opt.timestep = sim.dt
-    model.opt.integrator = INTEGRATOR_ENUM[sim.integrator]
-    model.dof_solref[:, 0] = FRICTION_TIMECONST_STEPS * sim.dt
+    configure(model, sim)
     data = mujoco.MjData(model)
     n, h, step = sim.n_steps, sim.dt, mujoco.mj_step
     w = data.qvel.copy()
@@ -251,17 +250,20 @@ def run_bank(batch, device, sim, metrics) -> None:
         check_input_range(u, *model.actuator_ctrlrange[0], "N m")
         omega, tau = np.empty_like(u), np.empty_like(u)
         omega[0] = w
-        for j in range(kb - ka):
-            tau[j] = data.ctrl[:] = drive_torque(u[j], w, batch.omega_max)
-            step(model, data)
-            omega[j + 1] = w = data.qvel.copy()
+        with captured_warnings():
+            for j in range(kb - ka):
+                tau[j] = data.ctrl[:] = drive_torque(u[j], w, batch.omega_max)
+                step(model, data)
+                omega[j + 1] = w = data.qvel.copy()
         tau[-1] = drive_torque(u[-1], w, batch.omega_max)
         metrics.update(ka, tau, omega)
-    bad = [name for name, x in mujoco.mjtWarning.__members__.items()
-           if name.startswith("mjWARN_BAD") and data.warning[x].number]
-    if bad or not np.all(np.isfinite(w)):
-        raise SimulationDiverged(f"MuJoCo reported {bad[0] if bad else 'a non-finite state'} in a bank of "
-                                 f"{batch.n} users (dt = {sim.dt:g} s may be too large)")
+    try:
+        check_warnings(data)
+    except SimulationDiverged as err:
+        raise SimulationDiverged(f"{err} in a bank of {batch.n} users") from None
+    if not np.all(np.isfinite(w)):
+        raise SimulationDiverged(f"the state became non-finite in a bank of {batch.n} users "
+                                 f"(dt = {sim.dt:g} s may be too large)")
 
 
 @dataclass(frozen=True)
@@ -281,7 +283,7 @@ def run_chunk(task: ChunkTask) -> tuple[np.ndarray, np.ndarray]:
     drawn = [user_profile(cfg.workout, task.spec, i) for i in range(task.start, task.stop)]
     batch = InputBatch.from_profiles([p for _, p in drawn], cfg.sim.t_end)
     metrics = BatchMetrics(batch.windows(), cfg.sim, cfg.device.inertia)
-    (run_bank if task.mujoco else run_fast)(batch, cfg.device, cfg.sim, metrics)
+    (run_bank if task.mujoco else run_batch)(batch, cfg.device, cfg.sim, metrics)
     keys = task.spec.value_columns
     return np.array([[v[k] for k in keys] for v, _ in drawn], dtype=float), metrics.result()
 
@@ -303,7 +305,7 @@ def cross_check(config, spec: PopulationSpec, indices, run_rows: dict) -> dict:
     profiles = [user_profile(config.workout, spec, i)[1] for i in indices]
     batch = InputBatch.from_profiles(profiles, sim.t_end)
     metrics = BatchMetrics(batch.windows(), sim, dev.inertia)
-    omega = run_fast(batch, dev, sim, metrics, keep_omega=True)
+    omega = run_batch(batch, dev, sim, metrics, keep_omega=True)
     fast_rows, reps = metrics.result(), batch.starts.shape[0]
     tau_max = np.max(np.abs(batch(sim.times)), axis=0)
     users = []

@@ -12,8 +12,6 @@ measurement, not guessed.
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import Callable
 
@@ -175,21 +173,14 @@ def _row_job(args):
 def run_strap_study(device: Device, profile: PulseTrain, sim: Simulation, stiffness, damping, *,
                     workers: int | None = None,
                     progress: Callable[[int, int], None] | None = None) -> list[StrapRow]:
-    """Every (k, c) of the grid, in processes (the strap is a Python callback, which holds
-    the GIL, so threads would not run in parallel). Rows in grid order, k fastest."""
+    """Every (k, c) of the grid, in processes (`parallel.ordered_map`). Rows in grid order,
+    k fastest."""
+    from .parallel import ordered_map
     jobs = [(device.replace(mode="strap", strap_stiffness=float(k), strap_damping=float(c)), profile, sim)
             for c in damping for k in stiffness]
-    workers = min(len(jobs), workers or os.cpu_count() or 1)
     rows: list[StrapRow] = []
-    if workers <= 1:
-        for i, job in enumerate(jobs):
-            rows.append(_row_job(job))
-            if progress:
-                progress(i + 1, len(jobs))
-        return rows
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for i, row in enumerate(pool.map(_row_job, jobs)):
-            rows.append(row)
-            if progress:
-                progress(i + 1, len(jobs))
+    for i, row in enumerate(ordered_map(_row_job, jobs, workers=workers)):
+        rows.append(row)
+        if progress:
+            progress(i + 1, len(jobs))
     return rows
