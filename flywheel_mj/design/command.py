@@ -15,6 +15,7 @@ import argparse
 import math
 from pathlib import Path
 
+from ..errors import warn
 from ..params import ParameterError
 
 #: Option → (builder keyword, the shapes it applies to).
@@ -85,6 +86,9 @@ def make_wheel(args: argparse.Namespace, *, target: float | None = None):
             raise ParameterError("give --radius (m), or --target-inertia to solve for it")
         return build(args.shape, **params), None
     solve = args.solve
+    if solve is not None:
+        from .wheels import check_solve
+        check_solve(args.shape, solve)
     if solve is None:
         if "mass" not in params and "density" not in params:
             solve = "mass"
@@ -136,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
     from ..config import RunConfig, load_config, to_toml
     from ..outputs import staged_outputs, write_json
     from . import mjcf
+    from .wheels import units_hint
     base = load_config(args.config) if args.config else RunConfig()
     pulley_mass = mjcf.check_mass(args.pulley_mass)
     target = args.target_inertia
@@ -146,7 +151,13 @@ def run(args: argparse.Namespace) -> int:
             raise ParameterError(f"target_inertia must exceed the pulley drum's "
                                  f"{target - wheel_target:g} kg m^2 (got {target:g})")
     wheel, solve = make_wheel(args, target=wheel_target)
-    device = mjcf.designed_device(wheel, base.device, pulley_mass=pulley_mass)
+    hint = units_hint(wheel)
+    try:
+        device = mjcf.designed_device(wheel, base.device, pulley_mass=pulley_mass)
+    except ParameterError as err:
+        raise ParameterError(f"{err}; {hint}" if hint else str(err)) from None
+    if hint:
+        warn(hint)
     spec = mjcf.wheel_spec(wheel, base.device, pulley_mass=pulley_mass)
     model_inertia = mjcf.axle_inertia(mjcf.compile_wheel(spec))
     info = summary(wheel, device, model_inertia, pulley_mass=pulley_mass, target=target, solve=solve)

@@ -197,15 +197,62 @@ def _strip_polar(r: float, w: float) -> float:
     return r * r / 3 * _strip_area(r, w) + 2.0 / 3.0 * k
 
 
+#: A mesh wider than this (m, after --scale) is taken for one in millimetres: exercise
+#: flywheels are well under 1 m across, and a millimetre file of one is hundreds of "m".
+MM_HINT_ACROSS_M = 5.0
+#: The axle named must carry the mesh's largest principal moment of inertia (a wheel,
+#: flatter than √3 times its radius, spins about its largest moment) to this fraction.
+AXLE_MOMENT_TOL = 0.01
+
+
+def units_hint(wheel: Wheel) -> str:
+    """"" or, for a mesh wider than `MM_HINT_ACROSS_M`, the hint to give --scale 0.001."""
+    across = wheel.dims.get("across_m", 0.0)
+    if wheel.shape != "mesh" or not across > MM_HINT_ACROSS_M:
+        return ""
+    return f"the mesh is {across:.4g} m across: if it is in millimetres, give --scale 0.001"
+
+
+def _check_axle(mesh, axis: str, path, *, explicit: bool) -> None:
+    """The named axle against the mesh's principal axes (in the file's frame): refuse
+    (ParameterError) when the largest moment is about another axis, or warn when the
+    axis was named explicitly (--axis) and so is taken as given."""
+    from ..errors import warn
+    k = "xyz".index(axis)
+    moments, vectors = mesh.principal_inertia_components, mesh.principal_inertia_vectors
+    top = int(np.argmax(moments))
+    about = float(mesh.moment_inertia[k, k])
+    if about >= (1.0 - AXLE_MOMENT_TOL) * moments[top]:
+        return
+    v = np.abs(vectors[top])
+    j = int(np.argmax(v))
+    where = (f"about {'xyz'[j]}" if v[j] > math.cos(math.radians(5)) else
+             f"about the direction ({', '.join(f'{c:.3g}' for c in vectors[top])}), not a coordinate axis")
+    msg = (f"--axis {axis}: the mesh {path} has its largest moment of inertia {where} "
+           f"({moments[top] / about:.3g} times the moment about {axis}), so its axle is not along {axis}")
+    if explicit:
+        warn(msg + "; kept as given")
+        return
+    fix = f"give --axis {'xyz'[j]}" if v[j] > math.cos(math.radians(5)) else "rotate the mesh so that its axle is x, y or z"
+    raise ParameterError(f"{msg}: {fix} (or --axis {axis} to keep {axis})")
+
+
 def from_mesh(path: str | Path, *, mass: float | None = None, density: float | None = None,
-              axis: str = "z", scale: float = 1.0) -> Wheel:
-    """A user's mesh (STL/OBJ/PLY): the axle along its `axis` through its centre of mass.
+              axis: str | None = None, scale: float = 1.0) -> Wheel:
+    """A user's mesh (STL/OBJ/PLY): the axle along its `axis` (default z) through its
+    centre of mass.
 
     `scale` converts the file's units to m (0.001 for mm). Raises ParameterError when
-    the file cannot be read or the mesh is not watertight (no defined volume/inertia).
+    the file cannot be read or the mesh is not watertight (no defined volume/inertia),
+    or when the axle is left at z but the mesh's largest principal moment of inertia is
+    about another axis (`_check_axle`; a named --axis is kept, with a warning). Warns
+    when the centre of mass is off the axle line (the mesh is re-centred onto it).
     """
     import trimesh
+    from ..errors import warn
     path = Path(path)
+    explicit = axis is not None
+    axis = "z" if axis is None else axis
     if axis not in ("x", "y", "z"):
         raise ParameterError(f"axis must be x, y or z (got {axis!r})")
     s = _positive("scale", scale, unit="")
@@ -223,6 +270,13 @@ def from_mesh(path: str | Path, *, mass: float | None = None, density: float | N
     if mesh.volume < 0:
         mesh.invert()
     mesh.apply_scale(s)
+    _check_axle(mesh, axis, path, explicit=explicit)
+    k = "xyz".index(axis)
+    off = float(np.hypot(*np.delete(mesh.center_mass, k)))
+    across = float(np.max(mesh.extents))
+    if off > 1e-6 * across:
+        warn(f"mesh: {path} has its centre of mass {off:.4g} m off its {axis} axis: re-centred onto "
+             "the axle (the wheel turns about the axis through its centre of mass)")
     swap = {"x": [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], "y": [[1, 0, 0], [0, 0, 1], [0, -1, 0]],
             "z": np.eye(3)}[axis]
     T = np.eye(4)
@@ -231,7 +285,8 @@ def from_mesh(path: str | Path, *, mass: float | None = None, density: float | N
     mesh.apply_translation(-mesh.center_mass)
     m = _mass(mass, density, mesh.volume)
     r = float(np.max(np.hypot(mesh.vertices[:, 0], mesh.vertices[:, 1])))
-    return Wheel("mesh", mesh, m, {"file": str(path), "axis": axis, "scale": s, "radius": r},
+    return Wheel("mesh", mesh, m, {"file": str(path), "axis": axis, "scale": s, "radius": r,
+                                   "across_m": across},
                  hoop_inertia(m, r), "M R_max^2 (upper bound)", math.nan)
 
 
@@ -243,6 +298,22 @@ def build(shape: str, **params) -> Wheel:
     if shape not in BUILDERS:
         raise ParameterError(f"shape must be one of {', '.join(SHAPES)} (got {shape!r})")
     return BUILDERS[shape](**params)
+
+
+def solvable(shape: str) -> tuple[str, ...]:
+    """What --solve may name for `shape`: mass, density and the builder's lengths (m)."""
+    import inspect
+    return ("mass", "density") + tuple(
+        k for k, v in inspect.signature(BUILDERS[shape]).parameters.items()
+        if v.kind == v.KEYWORD_ONLY and k not in ("mass", "density", "sections", "spokes", "axis"))
+
+
+def check_solve(shape: str, solve: str) -> str:
+    """ParameterError unless `solve` is in `solvable(shape)`."""
+    valid = solvable(shape)
+    if solve not in valid:
+        raise ParameterError(f"--solve must be one of {', '.join(valid)} for --shape {shape} (got {solve!r})")
+    return solve
 
 
 def solve_for_target(shape: str, target: float, solve: str, **params) -> Wheel:
@@ -261,11 +332,7 @@ def solve_for_target(shape: str, target: float, solve: str, **params) -> Wheel:
         unit_params = {**params, "mass": None, "density": None, solve: 1.0}
         base = build(shape, **unit_params)
         return build(shape, **{**unit_params, solve: target / base.inertia})
-    names = [k for k, v in inspect.signature(BUILDERS[shape]).parameters.items()
-             if v.kind == v.KEYWORD_ONLY and k not in ("mass", "density", "sections", "spokes")]
-    if solve not in names:
-        raise ParameterError(f"--solve must be mass, density or one of {', '.join(names)} for "
-                             f"shape {shape} (got {solve!r})")
+    check_solve(shape, solve)
     default = inspect.signature(BUILDERS[shape]).parameters[solve].default
     x0 = params.get(solve) or (default if isinstance(default, float) and default > 0 else 0.2)
 

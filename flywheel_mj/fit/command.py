@@ -27,6 +27,7 @@ import dataclasses
 import os
 from pathlib import Path
 
+from ..errors import warn
 from ..params import ParameterError
 
 from .estimate import PARAMS
@@ -328,6 +329,29 @@ def run_impulses(args: argparse.Namespace, base) -> int:
     return 0
 
 
+def check_fit_size(path):
+    """Before reading the trace: refuse (ParameterError) a rigid fit whose estimated memory
+    exceeds `budget.memory_limit`, warn before one estimated to take longer than
+    `budget.LONG_RUN_S`. Returns a progress callable for `fit_trace` (or None)."""
+    from ..budget import BASE_BYTES, LONG_RUN_S, memory_limit
+    from ..progress import bar
+    from .data import ROLES, estimate_size
+    from .estimate import TYPICAL_EVALUATIONS, fit_needs
+    size = estimate_size(path)
+    names = {h.split("[")[0].split("(")[0].strip().lower() for h in size["columns"]}
+    need = fit_needs(size["rows"], size["span_s"], torque=bool(names & set(ROLES["tau"])))
+    limit = memory_limit()
+    what = (f"{path} has about {size['rows']} rows over {size['span_s']:.4g} s"
+            + (f" ({need['grid_steps']:.3g} steps of the torque's 2 ms grid)" if need["grid_steps"] else ""))
+    if BASE_BYTES + need["memory"] > limit:
+        raise ParameterError(f"fit: {what}: the fit needs about {(BASE_BYTES + need['memory']) / 1e9:.3g} GB "
+                             f"of memory, more than the {limit / 1e9:.3g} GB available: fit a part of the trace "
+                             "(fewer rows) or set FLYWHEEL_MJ_MEMORY_LIMIT")
+    if need["seconds"] > LONG_RUN_S:
+        warn(f"this fit will take about {need['seconds'] / 60:.0f} min ({what})")
+    return bar(TYPICAL_EVALUATIONS, "eval", desc="fit")
+
+
 def run(args: argparse.Namespace) -> int:
     from ..config import RunConfig, load_config
     from ..outputs import staged_outputs, write_json
@@ -354,7 +378,11 @@ def run(args: argparse.Namespace) -> int:
         if args.channels is not None:
             raise ParameterError("--channels is for the strap mode (--mode strap); the rigid fit "
                                  "takes --signal")
+    progress = check_fit_size(args.data) if mode == "rigid" else None
     trace = read_trace(args.data, strap=mode == "strap")
+    if mode == "rigid" and not trace.has_torque:
+        warn(f"{args.data}: " + ("its tau_user column is 0 throughout" if trace.tau is not None else
+                                  "no tau_user column (N m)") + ": fitted as a spin-down, with no applied torque")
     given = {n: getattr(args, n) for n in STRAP_FITTABLE if getattr(args, n) is not None}
     device = base.device.replace(**given)
     names = parse_params(args.params, spin_down=not trace.has_torque, mode=mode)
@@ -368,7 +396,8 @@ def run(args: argparse.Namespace) -> int:
                            confidence=args.confidence)
         data = {"has_force": True}
     else:
-        result = fit_trace(trace, params=names, base=device, signal=args.signal, confidence=args.confidence)
+        result = fit_trace(trace, params=names, base=device, signal=args.signal, confidence=args.confidence,
+                           progress=progress)
         data = {"has_torque": trace.has_torque}
     summary = {"data": {"file": str(args.data), "n_points": trace.n, "columns": dict(trace.columns),
                         "t_start": float(trace.t[0]), "t_end": float(trace.t[-1]), **data},

@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+from array import array
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -157,26 +158,27 @@ def read_trace(path: str | Path, *, strap: bool = False) -> Trace:
     and one of tension, x, omega, theta (instead of omega or theta)."""
     path = Path(path)
     try:
-        with open(path, newline="") as f:
-            rows = [r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#")]
+        with open(path, newline="", encoding="utf-8-sig") as f:
+            rows = (r for r in csv.reader(f) if r and not r[0].lstrip().startswith("#"))
+            header = next(rows, None)
+            if header is None:
+                raise ParameterError(f"trace {path}: empty file (expected a header row and data rows)")
+            found = _locate(header, str(path), strap)
+            # streamed into 8-byte arrays: the rows are never all held as text
+            cols = {role: array("d") for role in found}
+            for k, row in enumerate(rows):
+                for role, (i, factor, name) in found.items():
+                    cell = row[i].strip() if i < len(row) else ""
+                    try:
+                        cols[role].append(float(cell) * factor)
+                    except ValueError:
+                        raise ParameterError(f"trace {path}: column {name!r}, data row {k + 1}: "
+                                             f"not a number ({cell!r})") from None
     except FileNotFoundError:
         raise ParameterError(f"trace: file not found: {path}") from None
     except (OSError, UnicodeDecodeError, csv.Error) as err:
         raise ParameterError(f"trace: cannot read {path}: {err}") from None
-    if not rows:
-        raise ParameterError(f"trace {path}: empty file (expected a header row and data rows)")
-    header, body = rows[0], rows[1:]
-    found = _locate(header, str(path), strap)
-    cols: dict[str, list[float]] = {role: [] for role in found}
-    for k, row in enumerate(body):
-        for role, (i, factor, name) in found.items():
-            cell = row[i].strip() if i < len(row) else ""
-            try:
-                cols[role].append(float(cell) * factor)
-            except ValueError:
-                raise ParameterError(f"trace {path}: column {name!r}, data row {k + 1}: "
-                                     f"not a number ({cell!r})") from None
-    arrays = {role: np.asarray(v, dtype=float) for role, v in cols.items()}
+    arrays = {role: np.frombuffer(v, dtype=float) if len(v) else np.zeros(0) for role, v in cols.items()}
     return make_trace(arrays["t"], omega=arrays.get("omega"), theta=arrays.get("theta"),
                       tau=arrays.get("tau"), force=arrays.get("force"), tension=arrays.get("tension"),
                       x=arrays.get("x"), source=str(path),
@@ -227,3 +229,42 @@ def check_points(trace: Trace, n_params: int, names: tuple = ()) -> None:
         listed = f" ({', '.join(names)})" if names else ""
         raise ParameterError(f"trace {trace.source}: {trace.n} points are too few to fit {n_params} "
                              f"parameters{listed}: need at least {n_params + 1}")
+
+
+def estimate_size(path: str | Path, *, head_bytes: int = 1 << 16) -> dict:
+    """{rows, span_s, columns}: about how many data rows `path` holds and the time they
+    cover, from its size and its first and last lines, without reading it all (for the
+    memory and time a fit will need). Raises ParameterError for a file that is missing,
+    unreadable or empty."""
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as f:
+            head = f.read(head_bytes)
+            f.seek(max(0, size - 4096))
+            tail = f.read()
+    except FileNotFoundError:
+        raise ParameterError(f"trace: file not found: {path}") from None
+    except OSError as err:
+        raise ParameterError(f"trace: cannot read {path}: {err.strerror or err}") from None
+    lines = [ln for ln in head.decode("utf-8-sig", "replace").splitlines()
+             if ln.strip() and not ln.lstrip().startswith("#")]
+    if not lines:
+        raise ParameterError(f"trace {path}: empty file (expected a header row and data rows)")
+    header = next(csv.reader([lines[0]]))
+    body = lines[1:-1] if len(head) == head_bytes else lines[1:]    # the last may be cut
+    ends = tail.decode("utf-8", "replace").splitlines()[1:] if size > len(head) else []
+    means = [sum(len(ln) + 1 for ln in part) / len(part)         # both ends: t grows longer
+             for part in (body, [ln for ln in ends if ln.strip()]) if part]
+    per_row = sum(means) / len(means) if means else max(size, 1)
+    rows = max(0, round((size - len(lines[0]) - 1) / per_row))
+    span = 0.0
+    try:
+        i = _locate(header, str(path))["t"][0]
+        last = [ln for ln in tail.decode("utf-8", "replace").splitlines() if ln.strip()][-1]
+        first = next(csv.reader([body[0]])) if body else None
+        span = abs(float(next(csv.reader([last]))[i]) - float(first[i])) if first else 0.0
+    except (ParameterError, ValueError, IndexError, TypeError, csv.Error):
+        pass                                    # read_trace says what is wrong
+    return {"rows": int(rows), "span_s": span if math.isfinite(span) else 0.0,
+            "columns": tuple(h.strip() for h in header)}

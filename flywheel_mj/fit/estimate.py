@@ -20,9 +20,14 @@ counts as noise; noise in the torque samples is not modelled). To I, b and τ_c 
 estimated error of interpolating the sampled torque is added (`torque_interpolation_error`):
 it scales all three together, so no residual can reveal it.
 A parameter is refused (no estimate, a reason instead) when the Jacobian scaled by the
-parameter values is rank deficient in its direction (singular value ratio < 1e-6: the
-data fix only a combination) or when its half-width exceeds `max_rel_halfwidth` of the
-estimate (0.5 by default), e.g. τ_c from a trace with no low-speed part.
+parameter values is rank deficient in its direction or when its half-width exceeds
+`max_rel_halfwidth` of the estimate (0.5 by default), e.g. τ_c from a trace with no
+low-speed part. Rank deficient: the directions whose scaled singular value is below
+`RANK_TOL` of the largest span the null space (the data fix only a combination there);
+a parameter is part of it when its unit vector's projection on the null space is longer
+than `NULL_TOL` (`Linearised.null_share`). This comes from the Jacobian alone, never
+from the residual: an exact fit (s² = 0) of an unidentifiable combination is refused
+all the same, instead of getting a ±0 interval.
 
 An angle trace that ends at rest repeats one encoder reading: its errors are then one
 and the same, not independent, so the trailing run is kept once (its first sample).
@@ -41,6 +46,16 @@ from .data import Trace, check_points, make_trace
 PARAMS = {"inertia": "kg m^2", "damping": "N m s", "friction": "N m"}
 NUISANCE = {"omega0": "rad/s", "theta0": "rad"}
 RANK_TOL = 1e-6
+#: A parameter whose unit vector projects on the null space longer than this is not
+#: identifiable. Derivation: the central-difference Jacobian is good to about 1e-10 of its
+#: largest singular value (round-off eps/step with step 1e-6), so a computed null space
+#: is off by at most 1e-10 / RANK_TOL = 1e-4 rad; 1e-3 is ten times that. Meaning: along
+#: a null direction such a parameter moves by less than 0.1% of its value while the
+#: combination's other members move by 100%.
+NULL_TOL = 1e-3
+#: Evaluations of the model in a fit, for its time estimate and progress bar (measured
+#: 19 to 49 on synthetic traces of 1e4 to 8e5 samples, with and without torque).
+TYPICAL_EVALUATIONS = 50
 
 
 @dataclass(frozen=True)
@@ -182,6 +197,26 @@ class Linearised:
         cov = s2 * (Vt.T * inv) @ Vt * np.outer(D, D)
         return cls(dof, s2, D, U, sv, Vt, cond, weak, cov, float(stats.t.ppf(0.5 + confidence / 2, dof)))
 
+    def null_share(self) -> np.ndarray:
+        """(p,): per parameter the length of its unit vector's projection on the null space
+        (the `weak` directions), 0 when the data fix it alone, 1 when they do not depend
+        on it. Independent of how the SVD picks a basis of that space."""
+        return np.sqrt(np.sum(self.Vt[self.weak] ** 2, axis=0))
+
+    def refusal(self, names, i: int, what: str = "the trace") -> str:
+        """"" when parameter i is outside the null space (`NULL_TOL`), else the reason:
+        the data do not depend on it, or fix only a combination of it and the parameters
+        it shares null directions with."""
+        share = self.null_share()
+        if share[i] <= NULL_TOL:
+            return ""
+        proj = self.Vt[self.weak].T @ self.Vt[self.weak]       # projector on the null space
+        combo = [names[j] for j in range(len(names))
+                 if j == i or (share[j] > NULL_TOL and abs(proj[i, j]) > NULL_TOL)]
+        head = (f"not identifiable: {what} fixes only a combination of {', '.join(combo)}"
+                if len(combo) > 1 else f"not identifiable: {what} does not depend on {names[i]}")
+        return head + f" (scaled Jacobian condition number {self.cond:.1e})"
+
 
 def torque_interpolation_error(t, tau) -> float:
     """Relative error of the torque's impulse from interpolating it linearly between samples.
@@ -211,6 +246,7 @@ class _Model:
         self.rel = trace.t - trace.t[0]
         self.profile = zero_profile()
         self.grid, self.torque_error = None, 0.0
+        self.calls, self.progress = 0, None
         if trace.has_torque:
             self.torque_error = torque_interpolation_error(trace.t, trace.tau)
             span = float(self.rel[-1])
@@ -225,6 +261,9 @@ class _Model:
 
     def __call__(self, x) -> np.ndarray:
         from ..reference import solve
+        self.calls += 1
+        if self.progress is not None:         # held short of the end until the fit is done
+            self.progress(min(self.calls, TYPICAL_EVALUATIONS - 1), TYPICAL_EVALUATIONS)
         k = len(self.names)
         dev, w0 = self.device(x), float(x[k])
         th0 = float(x[k + 1]) if self.signal == "theta" else 0.0
@@ -241,10 +280,36 @@ class _Model:
         return th0 + h00 * th[j] + h10 * h * w[j] + h01 * th[j + 1] + h11 * h * w[j + 1]
 
 
+#: Peak memory of a fit beyond the process's base, bytes per recorded sample: a spin-down
+#: (the closed-form coast-down with its 8-point quadrature at every sample; measured 1.1 kB
+#: at 2e5 samples) and with torque (350 B at 8e5 samples), and per step of the torque's
+#: grid (400 B at 5e5 steps); rounded up by about 1.4.
+BYTES_PER_SAMPLE = {"spin-down": 1500, "torque": 500}
+BYTES_PER_GRID_STEP = 600
+#: Seconds per model evaluation, per sample (spin-down: measured 1.1 µs; with torque the
+#: interpolation to the samples) and per step of the torque's grid (measured 2.7 µs).
+SECONDS_PER_SAMPLE = {"spin-down": 1.5e-6, "torque": 2e-7}
+SECONDS_PER_GRID_STEP = 3e-6
+
+
+def fit_needs(samples: int, span_s: float, *, torque: bool, max_step: float = 2e-3) -> dict:
+    """{memory (bytes, beyond the process's base), seconds, grid_steps}: what `fit_trace`
+    of a trace of `samples` samples over `span_s` s will need (the constants above, with
+    `TYPICAL_EVALUATIONS` evaluations of the model)."""
+    kind = "torque" if torque else "spin-down"
+    grid = math.ceil(span_s / max_step) + 1 if torque else 0
+    memory = BYTES_PER_SAMPLE[kind] * samples + BYTES_PER_GRID_STEP * grid
+    seconds = TYPICAL_EVALUATIONS * (SECONDS_PER_SAMPLE[kind] * samples + SECONDS_PER_GRID_STEP * grid)
+    return {"memory": float(memory), "seconds": float(seconds), "grid_steps": int(grid)}
+
+
 def fit_trace(trace: Trace, *, params=("inertia", "damping", "friction"), base: Device = Device(),
               signal: str = "auto", confidence: float = 0.95, max_rel_halfwidth: float = 0.5,
-              max_step: float = 2e-3) -> FitResult:
+              max_step: float = 2e-3, progress=None) -> FitResult:
     """Fit `params` (subset of inertia, damping, friction) to `trace`; the others stay at `base`.
+
+    progress: a ``progress(done, total)`` callable told of the model evaluations (about
+    `TYPICAL_EVALUATIONS` of them), or None.
 
     Raises ParameterError for unknown parameters or too few points; an unidentifiable
     parameter is reported in the result (value None, with a reason), not raised.
@@ -281,6 +346,7 @@ def fit_trace(trace: Trace, *, params=("inertia", "damping", "friction"), base: 
     lo = np.array([1e-9 * scale[0] if n == "inertia" else 0.0 for n in names] + [-np.inf] * len(nuis))
     hi = np.array([1e3] * len(names) + [np.inf] * len(nuis))
     model = _Model(trace, sig, names, base, max_step)
+    model.progress = progress
     res = optimize.least_squares(lambda x: model(x) - y, np.clip(x0, lo + 1e-12 * scale, hi), jac="2-point",
                                  bounds=(lo, hi), x_scale=scale, method="trf", xtol=1e-12, ftol=1e-12,
                                  gtol=1e-12, max_nfev=200)
@@ -294,22 +360,19 @@ def fit_trace(trace: Trace, *, params=("inertia", "damping", "friction"), base: 
         J[:, i] = (model(xp) - model(xm)) / (xp[i] - xm[i])
     fitted = model(x)
     r = fitted - y
+    if progress is not None:
+        progress(TYPICAL_EVALUATIONS, TYPICAL_EVALUATIONS)
     lin = Linearised.at(J, r, x, scale, confidence)
-    dof, cond, weak, cov, tq, Vt = lin.dof, lin.cond, lin.weak, lin.cov, lin.tq, lin.Vt
-    null = np.abs(Vt[weak]).max(axis=0) if weak.any() else np.zeros(x.size)
+    dof, cond, cov, tq = lin.dof, lin.cond, lin.cov, lin.tq
     all_names = names + nuis
     estimates, device_values = {}, {}
     for i, n in enumerate(all_names):
         unit = PARAMS.get(n) or NUISANCE[n]
         se = math.sqrt(max(cov[i, i], 0.0))
         hw = tq * se + (model.torque_error * abs(x[i]) if i < len(names) else 0.0)
-        reason = ""
-        if null[i] > 0.3:
-            combo = [all_names[j] for j in range(x.size) if null[j] > 0.3]
-            reason = (f"not identifiable: the trace fixes only a combination of {', '.join(combo)} "
-                      if len(combo) > 1 else f"not identifiable: the trace does not depend on {n} ") + \
-                f"(scaled Jacobian condition number {cond:.1e})"
-            if not trace.has_torque and "inertia" in combo:
+        reason = lin.refusal(all_names, i)
+        if reason:
+            if not trace.has_torque and "inertia" in reason.split(" (")[0]:
                 reason += ("; a spin-down without applied torque gives only damping/inertia and "
                            "friction/inertia: fix the inertia (--inertia) and fit damping,friction")
         elif i < len(names) and not hw <= max_rel_halfwidth * abs(x[i]):
@@ -343,4 +406,4 @@ def fit_trace(trace: Trace, *, params=("inertia", "damping", "friction"), base: 
                      not trace.has_torque, guess, int(res.nfev),
                      {"grid_step_s": getattr(model, "h", None), "optimizer": res.message,
                       "torque_interpolation_error_rel": model.torque_error,
-                      "dropped_trailing_samples": dropped})
+                      "dropped_trailing_samples": dropped, "model_evaluations": model.calls})

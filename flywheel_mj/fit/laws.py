@@ -228,17 +228,14 @@ def fit_law(imp: Impulses, segments, law: str, *, inertia: float, confidence: fl
 def law_estimates(lin: Linearised, names, x, scale, confidence: float, max_rel_halfwidth: float,
                   widen: float = 1.0) -> dict:
     """Estimates with intervals (half-width t·σ·widen), or a refusal with its reason."""
-    null = np.abs(lin.Vt[lin.weak]).max(axis=0) if lin.weak.any() else np.zeros(len(names))
     out = {}
     for i, n in enumerate(names):
         se = math.sqrt(max(lin.cov[i, i], 0.0))
         hw = lin.tq * se * widen
         unit = LOSS_UNITS[n]
-        reason = ""
-        if null[i] > 0.3:
-            combo = [names[j] for j in range(len(names)) if null[j] > 0.3]
-            reason = (f"not identifiable: the segments fix only a combination of {', '.join(combo)} "
-                      f"(scaled Jacobian condition number {lin.cond:.1e})")
+        reason = lin.refusal(names, i, "the segments")
+        if reason:
+            pass
         elif not hw <= max_rel_halfwidth * abs(x[i]):
             rel = hw / abs(x[i]) if x[i] > 1e-9 * scale[i] else math.inf
             why = (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else

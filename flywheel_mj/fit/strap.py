@@ -500,19 +500,15 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
     step = -(Vt.T * np.where(weak, 0.0, 1.0 / np.where(sv > 0, sv, 1.0))) @ (U.T @ r) * D
     se_all = np.sqrt(np.maximum(np.diag(cov), 0.0))
     gn_ratio = float(np.max(np.abs(step) / np.where(se_all > 0, se_all, np.inf)))
-    null = np.abs(Vt[weak]).max(axis=0) if weak.any() else np.zeros(p)
     dev_fit = model.device(x)
     estimates, values = {}, {}
     for i, n_ in enumerate(names):
         unit = STRAP_PARAMS[n_]
         se = math.sqrt(max(cov[i, i], 0.0))
         hw = tq * se
-        reason = ""
-        if null[i] > 0.3:
-            combo = [names[j] for j in range(p) if null[j] > 0.3]
-            reason = (f"not identifiable: the trace fixes only a combination of {', '.join(combo)} "
-                      if len(combo) > 1 else f"not identifiable: the trace does not depend on {n_} ") + \
-                f"(scaled Jacobian condition number {cond:.1e})"
+        reason = lin.refusal(names, i)
+        if reason:
+            pass
         elif not hw <= max_rel_halfwidth * abs(x[i]):
             rel = hw / abs(x[i]) if x[i] > 1e-9 * scale[i] else math.inf
             why = (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else
