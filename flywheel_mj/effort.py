@@ -208,37 +208,63 @@ class Tabulated:
         return tuple((float(t[max(a - 1, 0)]), float(t[min(b, len(t) - 1)])) for a, b in zip(edges[::2], edges[1::2]))
 
 
+#: Header names of a profile CSV's columns (case-insensitive): the time, and the value
+#: by the unit it is in (torque N m, or the strap's force N).
+PROFILE_TIME_NAMES = ("t", "time")
+PROFILE_VALUE_NAMES = {"N m": ("tau", "tau_user", "torque", "u"), "N": ("f", "f_user", "force", "u")}
+
+
 def read_profile_csv(path: str | Path, *, unit: str = "N m") -> Tabulated:
-    """Read (time, value) columns: header names with units in brackets, e.g.
-    ``t [s], tau [N m]`` or ``time (s), force (N)``; time must be in s and the value in
-    `unit`. Missing or non-numeric cells, unsorted time: ParameterError."""
+    """Read a profile CSV (UTF-8, a byte-order mark allowed; ``#`` lines are comments).
+
+    Columns by header name, in any order: the time ``t`` or ``time`` (s) and the value
+    (in `unit`): the one other column, or with more columns the one named ``tau``,
+    ``tau_user``, ``torque`` (N m) or ``F``, ``F_user``, ``force`` (N). A unit may
+    follow a name in brackets or parentheses, ``t [s], tau [N m]``: it must then be s
+    and `unit`. Missing or non-numeric cells, unsorted time: ParameterError."""
     path = Path(path)
     try:
-        rows = list(csv.reader(path.read_text().splitlines()))
+        text = path.read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise ParameterError(f"profile_file: file not found: {path}") from None
     except (OSError, UnicodeDecodeError) as err:
         raise ParameterError(f"profile_file: cannot read {path}: {err}") from None
+    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
     if len(rows) < 3 or len(rows[0]) < 2:
         raise ParameterError(f"profile_file: {path} needs a header and at least 2 rows of time, value")
-    head = [_UNIT.match(h) for h in rows[0][:2]]
+    head = [_UNIT.match(h) for h in rows[0]]
     if not all(head):
-        raise ParameterError(f"profile_file: bad header {rows[0][:2]} (expected e.g. 't [s], tau [N m]')")
-    t_unit, v_unit = (m.group(2) for m in head)
+        raise ParameterError(f"profile_file: bad header {rows[0]} (expected e.g. 't [s], tau [N m]')")
+    names = [m.group(1).lower() for m in head]
+    it = _profile_column(names, PROFILE_TIME_NAMES, path, "time")
+    others = [i for i in range(len(names)) if i != it]
+    iv = others[0] if len(others) == 1 else _profile_column(
+        names, PROFILE_VALUE_NAMES.get(unit, ()), path, f"value ({unit})")
+    t_unit, v_unit = head[it].group(2), head[iv].group(2)
     if t_unit not in (None, "s"):
         raise ParameterError(f"profile_file: time must be in s (header says {t_unit!r})")
     if v_unit not in (None, unit):
         raise ParameterError(f"profile_file: values must be in {unit} (header says {v_unit!r})")
     times, values = [], []
     for i, row in enumerate(rows[1:], start=2):
-        if len(row) < 2 or not row[0].strip() or not row[1].strip():
+        if max(it, iv) >= len(row) or not row[it].strip() or not row[iv].strip():
             raise ParameterError(f"profile_file: missing cell in row {i} of {path}")
         try:
-            times.append(float(row[0]))
-            values.append(float(row[1]))
+            times.append(float(row[it]))
+            values.append(float(row[iv]))
         except ValueError:
-            raise ParameterError(f"profile_file: non-numeric cell in row {i} of {path}: {row[:2]}") from None
+            raise ParameterError(f"profile_file: non-numeric cell in row {i} of {path}: "
+                                 f"{[row[it], row[iv]]}") from None
     return Tabulated(tuple(times), tuple(values), unit)
+
+
+def _profile_column(names, accepted, path, what: str) -> int:
+    hits = [i for i, n in enumerate(names) if n in accepted]
+    if len(hits) != 1:
+        got = "none" if not hits else "several"
+        raise ParameterError(f"profile_file: {path} needs one {what} column named one of "
+                             f"{', '.join(accepted)} (found {got} in {names})")
+    return hits[0]
 
 
 @dataclass(frozen=True)

@@ -184,7 +184,7 @@ def make_profile(kind: str = "sine", *, amplitude: float = 1.8, rep_duration: fl
     the hold is what remains.
     """
     if kind not in PULSES:
-        raise ParameterError(f"profile must be one of {', '.join(PULSES)} (got {kind!r})")
+        raise ParameterError(f"profile must be one of {', '.join(PULSES)}, csv (with profile_file) (got {kind!r})")
     if kind == "trapezoid":
         d = check_number("rep_duration", rep_duration, 0.0, 1e4, low_open=True)
         rise = 0.2 * d if rise is None else check_number("rise", rise, 0.0, d)
