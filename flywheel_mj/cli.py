@@ -90,7 +90,9 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
 
     t0 = time.perf_counter()
     check_run_size(config, out_dir, video=video)
-    traj = simulate(config.device, config.profile, config.sim)
+    from .progress import bar
+    traj = simulate(config.device, config.profile, config.sim,
+                    progress=bar(config.sim.n_steps, "step") if config.sim.n_steps > 100_000 else None)
     metrics = session_metrics(traj)
     agree = agreement(traj, config.profile)
     written = ["trajectory.csv", "summary.json", "workout.png"]

@@ -280,8 +280,12 @@ def _final_sensors(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray
     return data.sensordata.copy()
 
 
+#: Steps between progress reports of a long run (and per `mujoco.rollout` call then).
+PROGRESS_STEPS = 20_000
+
+
 def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
-              controls: np.ndarray, stepper=None) -> tuple[np.ndarray, np.ndarray]:
+              controls: np.ndarray, stepper=None, progress=None) -> tuple[np.ndarray, np.ndarray]:
     """The plain `mj_step` loop over `controls` ((N, nu + nuserdata), `CONTROL_SPEC`).
 
     With an `flywheel_mj.events.EventStepper`, a step whose end state shows an event inside
@@ -297,6 +301,8 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
     nu = model.nu
     ctrl, userdata, step, get = data.ctrl, data.userdata, mujoco.mj_step, mujoco.mj_getState
     for k in range(n):
+        if progress is not None and k % PROGRESS_STEPS == 0:
+            progress(k, n)
         ctrl[:] = controls[k, :nu]
         userdata[:] = controls[k, nu:]
         step(model, data)
@@ -314,6 +320,8 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
             get(model, data, states[k + 1], STATE_SPEC)
     check_warnings(data)
     sensors[n] = _final_sensors(model, data, states[n], controls[n - 1])
+    if progress is not None:
+        progress(n, n)
     return states, sensors
 
 
@@ -323,22 +331,36 @@ CHUNK_STEPS = (16, 128)
 
 
 def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls: np.ndarray,
-             stepper=None) -> tuple[np.ndarray, np.ndarray]:
+             stepper=None, progress=None) -> tuple[np.ndarray, np.ndarray]:
     """`mujoco.rollout` over `controls`; the same returns as `run_plain`, bit for bit.
 
     With an event stepper the run goes in chunks: each chunk's first step that straddles an
-    event is taken again by the stepper, and the next chunk starts after it.
+    event is taken again by the stepper, and the next chunk starts after it. With
+    `progress` (a ``progress(done, total)`` callable) a long run without events goes in
+    chunks of `PROGRESS_STEPS`, each started with the previous one's warm start (which
+    keeps it bit for bit).
     """
     data = mujoco.MjData(model)
     n = len(controls)
     if stepper is None:
-        state = np.empty((1, n, len(init)))
-        sensordata = np.empty((1, n, model.nsensordata))
-        rollout.rollout([model], [data], init[None, :], controls[None], control_spec=CONTROL_SPEC,
-                        nstep=n, skip_checks=True, state=state, sensordata=sensordata)
-        check_warnings(data)
-        states = np.concatenate((init[None, :], state[0]))
-        sensors = np.concatenate((sensordata[0], _final_sensors(model, data, states[-1])[None]))
+        states = np.empty((n + 1, len(init)))
+        sensors = np.empty((n + 1, model.nsensordata))
+        states[0] = init
+        chunk = PROGRESS_STEPS if progress is not None else n
+        warm = np.zeros((1, model.nv))
+        for k in range(0, n, chunk):
+            c = min(chunk, n - k)
+            state = np.empty((1, c, len(init)))
+            sensordata = np.empty((1, c, model.nsensordata))
+            rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
+                            control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
+                            skip_checks=True, state=state, sensordata=sensordata)
+            check_warnings(data)
+            states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
+            warm = data.qacc_warmstart[None, :].copy()
+            if progress is not None:
+                progress(k + c, n)
+        sensors[n] = _final_sensors(model, data, states[-1])
         return states, sensors
     states = np.empty((n + 1, len(init)))
     sensors = np.empty((n + 1, model.nsensordata))
@@ -355,6 +377,8 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         check_warnings(data)
         states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
         sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
+        if progress is not None and (k + c) // PROGRESS_STEPS > k // PROGRESS_STEPS:
+            progress(k + c, n)
         j = stepper.first_event(states[k:k + c + 1], sensors[k:k + c + 1])
         if j is None:
             warm = data.qacc_warmstart[None, :].copy()
@@ -366,6 +390,8 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         warm = handler.qacc_warmstart[None, :].copy()
         k, chunk = k + j + 1, CHUNK_STEPS[0]
     sensors[n] = _final_sensors(model, probe, states[n], controls[n - 1])
+    if progress is not None:
+        progress(n, n)
     return states, sensors
 
 
@@ -379,7 +405,7 @@ def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:
 
 def simulate(device: Device = Device(), profile: PulseTrain | None = None,
              sim: Simulation = Simulation(), *, fast: bool = True,
-             model: mujoco.MjModel | None = None) -> Trajectory:
+             model: mujoco.MjModel | None = None, progress=None) -> Trajectory:
     """Simulate `profile` (default: the seed workout) on `device` in MuJoCo.
 
     Args:
@@ -393,6 +419,8 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
         give the same numbers bit for bit.
       model: a compiled model of `device` to reuse (its timestep and integrator are
         overwritten); by default a cached compile.
+      progress: a ``progress(steps_done, n_steps)`` callable, called every
+        `PROGRESS_STEPS` steps (e.g. `flywheel_mj.progress.bar`).
 
     Returns a `Trajectory` (rigid mode) or a `StrapTrajectory` (strap mode).
 
@@ -427,7 +455,8 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
                                stages=stages)
     with captured_warnings() as messages:
         try:
-            states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls, stepper)
+            states, sensors = (run_fast if fast else run_plain)(model, sim, init, controls, stepper,
+                                                                progress)
         except _Warned as err:
             raise SimulationDiverged(_warned_message(err, messages, device, sim)) from None
     _check_finite(states, sim, device)

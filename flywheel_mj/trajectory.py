@@ -31,6 +31,10 @@ import numpy as np
 from .params import Device, Simulation
 
 
+#: Rows per block when a trajectory is written as CSV.
+CSV_BLOCK = 4096
+
+
 def _extend(step_values: np.ndarray) -> np.ndarray:
     """Step values (N,) as samples (N + 1,): the last step's value repeated at t_N."""
     return np.append(step_values, step_values[-1])
@@ -158,21 +162,28 @@ class Trajectory:
             "work": self.work, "dissipated": self.dissipated,
         }
 
-    def to_csv(self, path: str | Path | None = None) -> str:
-        """Write the columns as CSV (header row, one row per sample); returns the text."""
+    def to_csv(self, path: str | Path | None = None) -> str | None:
+        """Write the columns as CSV (header row, one row per sample) to `path`, streamed in
+        blocks of `CSV_BLOCK` rows so that memory stays flat; without a path, return the
+        text instead."""
         cols = self.columns()
         names = list(cols)
-        data = np.column_stack([cols[n] for n in names])
-        buf = io.StringIO()
-        writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(names)
-        for row in data:
-            writer.writerow([repr(float(v)) for v in row])
-        text = buf.getvalue()
-        if path is not None:
-            Path(path).write_text(text)
-        return text
+        if path is None:
+            buf = io.StringIO()
+            self._write_csv(buf, names, cols)
+            return buf.getvalue()
+        with open(path, "w", newline="") as f:
+            self._write_csv(f, names, cols)
+        return None
 
+    @staticmethod
+    def _write_csv(f, names, cols) -> None:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(names)
+        n = len(cols[names[0]])
+        for a in range(0, n, CSV_BLOCK):
+            block = np.column_stack([cols[name][a:a + CSV_BLOCK] for name in names]).tolist()
+            writer.writerows([[repr(v) for v in row] for row in block])
 
 #: Unit of each CSV column.
 UNITS = {"t": "s", "theta": "rad", "omega": "rad/s", "tau_user": "N m", "tau_applied": "N m",

@@ -165,3 +165,19 @@ def test_the_csv_torques_add_up_and_each_is_its_law():
             slipping = np.abs(w[:-1]) > 1e-2
             np.testing.assert_allclose(cols["tau_coulomb"][:-1][slipping],
                                        -dev.friction * np.sign(w[:-1][slipping]), atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", ["rigid", "strap"])
+@pytest.mark.parametrize("events", ["off", "locate"])
+def test_progress_reports_do_not_change_the_run(monkeypatch, mode, events):
+    """A long run reports progress between rollout chunks, each started from the previous
+    one's warm start: bit for bit the run without reports, which ends at (n, n)."""
+    from flywheel_mj import driver
+    monkeypatch.setattr(driver, "PROGRESS_STEPS", 1500)
+    sim = Simulation(events=events, t_end=4.0)
+    plain = simulate(Device(mode=mode), sim=sim)
+    calls = []
+    reported = simulate(Device(mode=mode), sim=sim, progress=lambda d, n: calls.append((d, n)))
+    assert np.array_equal(plain.omega, reported.omega) and np.array_equal(plain.theta, reported.theta)
+    assert len(calls) >= 3 and calls[-1] == (4000, 4000)
+    assert all(a[0] <= b[0] for a, b in zip(calls, calls[1:]))
