@@ -380,9 +380,6 @@ def run(args: argparse.Namespace) -> int:
                                  "takes --signal")
     progress = check_fit_size(args.data) if mode == "rigid" else None
     trace = read_trace(args.data, strap=mode == "strap")
-    if mode == "rigid" and not trace.has_torque:
-        warn(f"{args.data}: " + ("its tau_user column is 0 throughout" if trace.tau is not None else
-                                  "no tau_user column (N m)") + ": fitted as a spin-down, with no applied torque")
     given = {n: getattr(args, n) for n in STRAP_FITTABLE if getattr(args, n) is not None}
     device = base.device.replace(**given)
     names = parse_params(args.params, spin_down=not trace.has_torque, mode=mode)
@@ -399,6 +396,9 @@ def run(args: argparse.Namespace) -> int:
         result = fit_trace(trace, params=names, base=device, signal=args.signal, confidence=args.confidence,
                            progress=progress)
         data = {"has_torque": trace.has_torque}
+        if not trace.has_torque:        # after the checks: a bad input's error stays the only line
+            warn(f"{args.data}: " + ("its tau_user column is 0 throughout" if trace.tau is not None else
+                                      "no tau_user column (N m)") + ": fitted as a spin-down, with no applied torque")
     summary = {"data": {"file": str(args.data), "n_points": trace.n, "columns": dict(trace.columns),
                         "t_start": float(trace.t[0]), "t_end": float(trace.t[-1]), **data},
                "fit": result.as_dict(), "device": dataclasses.asdict(result.device)}
