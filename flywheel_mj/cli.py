@@ -94,14 +94,18 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
     traj = simulate(config.device, config.profile, config.sim,
                     progress=bar(config.sim.n_steps, "step") if config.sim.n_steps > 100_000 else None)
     metrics = session_metrics(traj)
-    agree = agreement(traj, config.profile)
+    # The person is a closed loop with phases, which the ODE references (driven by a
+    # profile of time) do not model: its run is checked by its energy balance instead.
+    agree = None if "person" in traj.meta else agreement(traj, config.profile)
     written = ["trajectory.csv", "summary.json", "workout.png"]
     result = None
     with staged_outputs(out_dir) as stage:
         traj.to_csv(stage / "trajectory.csv")
         summary = {"parameters": config.as_dict(), "session": metrics.as_dict(),
-                   "agreement_with_ode": agree.as_dict()}
-        save_workout_figure(traj, stage / "workout.png", reference=agree.reference)
+                   "agreement_with_ode": agree.as_dict() if agree is not None else {
+                       "skipped": "drive = person: no ODE reference for the closed-loop person"}}
+        save_workout_figure(traj, stage / "workout.png",
+                            reference=agree.reference if agree is not None else None)
         if video is not None:
             from .render import check_video, write_video
             name = f"workout.{video.get('fmt', 'mp4')}"
@@ -117,11 +121,20 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
         summary["files"] = sorted(written)
         write_json(stage / "summary.json", summary)
     _warn_reps_outside(config)  # after the run: a bad input's error stays the only line
+    if "person" in traj.meta and traj.meta["reps_completed"] < traj.meta["person"]["reps"]:
+        from .errors import warn
+        warn(f"the person completed {traj.meta['reps_completed']} of {traj.meta['person']['reps']} "
+             f"reps by t_end = {config.sim.t_end:g} s: raise t_end")
     echo(rep_table(metrics))
     if config.device.drag:
         echo(f"drag k = {config.device.drag:.6g} N m s² (drag factor k·1e6 = "
              f"{config.device.drag_factor:.4g})")
-    echo(agree.summary())
+    if agree is not None:
+        echo(agree.summary())
+    else:
+        echo(f"person: {traj.meta['reps_completed']} of {traj.meta['person']['reps']} reps "
+             f"completed; energy balance residual {metrics.balance_residual:.2e} J (no ODE "
+             "reference for the closed-loop person)")
     if result is not None:
         echo(result.summary())
     echo(f"wrote {out_dir}/{', '.join(written)} in {time.perf_counter() - t0:.2f} s")
@@ -131,6 +144,9 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
 def _warn_reps_outside(config) -> None:
     """Say when reps fall outside the run: none inside it, some after t_end, one cut by it."""
     from .errors import warn
+    from .person import Person
+    if isinstance(config.profile, Person):
+        return  # reps counted from the run: `_warn_reps_incomplete`
     windows = getattr(config.profile, "windows", lambda: ())()
     t_end = config.sim.t_end
     if not len(windows):
@@ -153,6 +169,8 @@ def _warn_reps_outside(config) -> None:
 def _check_reference(traj, agree):
     """The trajectory the video check compares with: the ODE's θ(t) at the same samples."""
     import dataclasses
+    if agree is None:  # the person: the clip against MuJoCo's own θ(t)
+        return traj
     return dataclasses.replace(traj, theta=agree.reference.theta, omega=agree.reference.omega)
 
 

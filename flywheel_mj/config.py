@@ -42,8 +42,12 @@ PULSE_KEYS = ("amplitude", "rep_duration", "rep_starts", "reps", "rest", "rise",
 EFFORT_KEYS = ("profile_file", "fatigue_per_rep", "fatigue_rate", "recovery_rate",
                "brake_amplitude", "brake_duration", "noise_std", "noise_lf_std",
                "noise_bandwidth", "noise_seed", "drive", "omega_max")
-WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS)
-DRIVES = ("open", "force_velocity")
+#: Keys of the person (`drive = "person"`, `flywheel_mj.person.Person`), beside reps, rest
+#: and fatigue_per_rep.
+PERSON_KEYS = ("f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor",
+               "stop_margin")
+WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS, *PERSON_KEYS)
+DRIVES = ("open", "force_velocity", "person")
 TABLES = {"device": DEVICE_KEYS, "workout": WORKOUT_KEYS, "simulation": SIMULATION_KEYS}
 #: Tables that belong to another command: a run that does not use them accepts and ignores
 #: them, so one file can serve `simulate` and `study population`.
@@ -81,6 +85,11 @@ def build_profile(workout: dict, *, unit: str = "N m"):
     (`drive` = open | force_velocity, `omega_max` rad/s).
     """
     from . import effort
+    if workout.get("drive") == "person":
+        return _person(workout, unit)
+    given = [k for k in PERSON_KEYS if k in workout]
+    if given:
+        raise ParameterError(f"{', '.join(given)} apply only to drive = person")
     w = dict(workout)
     kind = w.pop("profile", "sine")
     extra = {k: w.pop(k) for k in EFFORT_KEYS if k in w}
@@ -119,6 +128,24 @@ def build_profile(workout: dict, *, unit: str = "N m"):
     elif "omega_max" in extra:
         raise ParameterError("omega_max applies only to drive = force_velocity")
     return prof
+
+
+def _person(workout: dict, unit: str):
+    """drive = person: the closed-loop user of `flywheel_mj.person` (strap mode)."""
+    from .person import Person
+    if unit != "N":
+        raise ParameterError("drive = person pulls the handle: it needs mode = strap")
+    keys = {k: workout[k] for k in PERSON_KEYS if k in workout}
+    for k in ("reps", "rest", "fatigue_per_rep"):
+        if k in workout:
+            keys[k] = workout[k]
+    if "rep_starts" in workout:
+        starts = workout["rep_starts"]
+        if not isinstance(starts, list) or len(starts) != 1:
+            raise ParameterError("drive = person counts its reps (reps = N): rep_starts may give "
+                                 "only the first rep's start, as a list of one time (s)")
+        keys["start"] = starts[0]
+    return Person(**keys)
 
 
 def _table_of(key: str) -> tuple[str, str]:

@@ -23,6 +23,7 @@ torque), which the energy accounting uses.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import re
 from dataclasses import dataclass
@@ -98,7 +99,7 @@ class Layout:
                          for i in actuators.values()},
             sensors={name: int(model.sensor(name).adr[0]) for name in
                      (STRAP_TENSION, STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_PAID_OUT,
-                      STRAP_LEVER_ARM, STRAP_TORQUE)})
+                      STRAP_LEVER_ARM, STRAP_TORQUE, USER_FORCE)})
 
     def actuator_name(self, actuator: int) -> str:
         return USER_TORQUE if actuator == self.user_torque else USER_FORCE
@@ -437,14 +438,22 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     configure(model, sim)
     lay = Layout.of(model)
     actuator = lay.user_force if strap_mode else lay.user_torque
+    from .person import PERSON_USERDATA, Person
+    person = profile if isinstance(profile, Person) else None
     drive = profile if hasattr(profile, "torque_at") else None
     if drive is not None and strap_mode:
         raise ParameterError("drive = force_velocity is for the rigid mode (mode = rigid)")
-    starts, stages = step_inputs(drive.base if drive else profile, sim)
+    if person is not None:
+        block = person.userdata(device)  # refuses the rigid mode
+        starts, stages = np.zeros(sim.n_steps), None
+    else:
+        starts, stages = step_inputs(drive.base if drive else profile, sim)
     check_input_range(starts if stages is None else stages, *model.actuator_ctrlrange[actuator],
                       "N" if strap_mode else "N m")
     controls = control_matrix(model, actuator, starts, stages, sim,
                               omega_max=drive.omega_max if drive else 0.0, layout=lay)
+    if person is not None:
+        controls[:, model.nu + PERSON_USERDATA:model.nu + PERSON_USERDATA + len(block)] = block
     init = initial_state(model, omega0=sim.omega0, theta0=sim.theta0)
     stepper = None
     if sim.events == "locate":
@@ -465,10 +474,19 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
     qpos = states[:, lay.state_qpos:lay.state_qpos + model.nq]
     qvel = states[:, lay.state_qvel:lay.state_qvel + model.nv]
     theta, omega = qpos[:, lay.hinge_qpos].copy(), qvel[:, lay.hinge_dof].copy()
-    u = np.asarray(drive.torque_at(t, omega) if drive else profile(t), dtype=float)
-    windows = profile.windows() if hasattr(profile, "windows") else ()
     meta = {"source": "mujoco", "mode": device.mode, "mujoco": mujoco.__version__,
             "events": sim.events}
+    if person is not None:
+        from .person import phases, rep_spans
+        u = sensors[:, lay.sensors[USER_FORCE]].copy()  # the person's force at each sample
+        phase, reps = phases(states, lay.state_plugin + lay.input_state[actuator])
+        spans = rep_spans(phase)
+        windows = tuple((float(t[a]), float(t[c])) for a, _, c in spans)
+        meta.update(person=dataclasses.asdict(person), phase=phase, rep_spans=spans,
+                    reps_completed=int(reps[-1]))
+    else:
+        u = np.asarray(drive.torque_at(t, omega) if drive else profile(t), dtype=float)
+        windows = profile.windows() if hasattr(profile, "windows") else ()
     if stepper is not None:
         meta["located_events"] = list(stepper.log)
     if not strap_mode:

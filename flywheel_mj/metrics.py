@@ -28,6 +28,7 @@ class RepMetrics:
     impulse: float            #: N m s, ∫τ_user dt over the window
     time_of_peak_power: float  #: s
     phases: "StrapPhases | None" = None  #: strap mode: concentric and eccentric phases
+    person: "PersonRep | None" = None    #: drive = person: the rep as flywheel apps report it
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -52,6 +53,47 @@ class StrapPhases:
     mean_power_ratio: float         #: eccentric : concentric mean power
     time_to_turnaround: float | None  #: s from the rep's start to θ = θ_end (None: none)
     peak_tension_at_turnaround: float | None  #: N, max T within `TURNAROUND_WINDOW` after it
+
+
+@dataclass(frozen=True)
+class PersonRep:
+    """One rep of the person (drive = person), by the person's own phases: concentric from
+    the pull's start to the turnaround (the handle turned back), eccentric from there to the
+    handle at rest. Powers are the person's F·v, the eccentric ones as positive numbers (the
+    power absorbed); works are Σ h·F̄·v̄ over the phase's steps (the integrator's weights)."""
+
+    con_mean_power: float     #: W, con_work / concentric duration
+    con_peak_power: float     #: W
+    ecc_mean_power: float     #: W, ecc_work / eccentric duration
+    ecc_peak_power: float     #: W
+    ecc_con_ratio: float      #: eccentric over concentric peak power
+    con_peak_force: float     #: N
+    ecc_peak_force: float     #: N
+    peak_handle_speed: float  #: m/s
+    rep_duration: float       #: s
+    con_work: float           #: J, done by the person
+    ecc_work: float           #: J, absorbed by the person
+    range_of_motion: float    #: m, farthest minus nearest handle position in the rep
+
+
+def person_rep(traj, a: int, b: int, c: int) -> PersonRep:
+    """`PersonRep` of the rep whose concentric steps are a..b−1 and eccentric b..c−1."""
+    h, force, v = traj.dt, traj.force_user, traj.v
+    power = force * v
+    step_power = traj.force_step * traj.v_mid
+    con_w = float(np.sum(h * step_power[a:b]))
+    ecc_w = float(-np.sum(h * step_power[b:c]))
+    con_t, ecc_t = (b - a) * h, (c - b) * h
+    con_peak = float(np.max(power[a:b + 1]))
+    ecc_peak = float(np.max(-power[b:c + 1]))
+    x = traj.x[a:c + 1]
+    return PersonRep(
+        con_mean_power=con_w / con_t if con_t > 0 else 0.0, con_peak_power=con_peak,
+        ecc_mean_power=ecc_w / ecc_t if ecc_t > 0 else 0.0, ecc_peak_power=ecc_peak,
+        ecc_con_ratio=_ratio(ecc_peak, con_peak), con_peak_force=float(np.max(force[a:b + 1])),
+        ecc_peak_force=float(np.max(force[b:c + 1])),
+        peak_handle_speed=float(np.max(np.abs(v[a:c + 1]))), rep_duration=(c - a) * h,
+        con_work=con_w, ecc_work=ecc_w, range_of_motion=float(np.max(x) - np.min(x)))
 
 
 #: How long after the turnaround the strap's snap is looked for, s.
@@ -91,6 +133,7 @@ def _trapz(y: np.ndarray, t: np.ndarray) -> float:
 def rep_metrics(traj: Trajectory) -> tuple[RepMetrics, ...]:
     """Metrics for each rep window that starts inside the trajectory."""
     t, power, work = traj.t, traj.P, traj.work
+    spans = traj.meta.get("rep_spans")
     out = []
     for i, (start, end) in enumerate(traj.windows):
         if start >= t[-1]:
@@ -109,7 +152,8 @@ def rep_metrics(traj: Trajectory) -> tuple[RepMetrics, ...]:
             mean_power=energy / span if span > 0 else 0.0, energy=energy,
             peak_omega=float(np.max(np.abs(traj.omega[sl]))),
             impulse=_trapz(traj.force_user[sl] if phases else traj.tau_user[sl], t[sl]),
-            time_of_peak_power=float(t[k0 + kp]), phases=phases))
+            time_of_peak_power=float(t[k0 + kp]), phases=phases,
+            person=person_rep(traj, *spans[i]) if spans else None))
     return tuple(out)
 
 
@@ -160,6 +204,8 @@ def session_metrics(traj: Trajectory) -> SessionMetrics:
 
 def rep_table(metrics: SessionMetrics) -> str:
     """A short fixed-width table of the reps, for the terminal."""
+    if metrics.reps and metrics.reps[0].person is not None:
+        return _person_table(metrics)
     strap_mode = bool(metrics.reps) and metrics.reps[0].phases is not None
     unit = "N s" if strap_mode else "N m s"
     head = (f"{'rep':>3} {'start s':>8} {'peak P W':>9} {'mean P W':>9} {'energy J':>9} "
@@ -183,4 +229,22 @@ def rep_table(metrics: SessionMetrics) -> str:
         lines.append(f"axle losses: viscous {metrics.dissipated_viscous:.4f} J, drag "
                      f"{metrics.dissipated_drag:.4f} J ({metrics.drag_share:.1%}), Coulomb "
                      f"{metrics.dissipated_coulomb:.4f} J")
+    return "\n".join(lines)
+
+
+def _person_table(metrics: SessionMetrics) -> str:
+    head = (f"{'rep':>3} {'start s':>8} {'dur s':>6} {'con P̄ W':>8} {'con P W':>8} {'ecc P̄ W':>8} "
+            f"{'ecc P W':>8} {'ecc:con':>7} {'con F N':>8} {'ecc F N':>8} {'v m/s':>6} "
+            f"{'con W J':>8} {'ecc W J':>8} {'ROM m':>6}")
+    lines = [head]
+    for r in metrics.reps:
+        p = r.person
+        lines.append(f"{r.rep:>3} {r.start:>8.3f} {p.rep_duration:>6.3f} {p.con_mean_power:>8.1f} "
+                     f"{p.con_peak_power:>8.1f} {p.ecc_mean_power:>8.1f} {p.ecc_peak_power:>8.1f} "
+                     f"{p.ecc_con_ratio:>7.2f} {p.con_peak_force:>8.1f} {p.ecc_peak_force:>8.1f} "
+                     f"{p.peak_handle_speed:>6.3f} {p.con_work:>8.2f} {p.ecc_work:>8.2f} "
+                     f"{p.range_of_motion:>6.3f}")
+    lines.append(f"session: work {metrics.work:.4f} J, mean power {metrics.mean_power:.2f} W, "
+                 f"dissipated {metrics.dissipated:.4f} J, ΔK {metrics.delta_kinetic:.4f} J, "
+                 f"balance residual {metrics.balance_residual:.2e} J")
     return "\n".join(lines)

@@ -44,8 +44,11 @@
        stage (hold = 0) or held from the step's start (hold = 1). All zero (nothing written):
        ctrl held over the step, as for a motor. Slots 8, 9: the strap's branch locks (tension
        law, side; models/README.md), written only by a driver that locates the strap's
-       kinks in time; 0: the law as stated. -->
-  <size nuserdata="10"/>
+       kinks in time; 0: the law as stated. Slots 10..21: a person pulling the handle
+       (user_force), all zero: none (f_max, v_max, Hill curvature, brake onset, eccentric
+       factor, effective mass, stop position, rest, reps, fatigue per rep, range of motion,
+       first start; SI units; plugin/input.c and models/README.md). -->
+  <size nuserdata="22"/>
 
   <!-- RK4 at 1 ms is the default; the driver sets integrator and timestep per run.
        Autoreset is disabled so that a diverging run leaves NaN behind instead of
@@ -162,6 +165,7 @@
     <plugin name="user_force" plugin="flywheel.input" joint="handle_slide" gear="1"
             ctrlrange="-10000 10000">
       <config key="userdata" value="4"/>
+      <config key="person" value="10"/>
     </plugin>
   </actuator>
 

@@ -1,0 +1,133 @@
+"""The person as the drive (strap mode): the native closed-loop user of flywheel.input.
+
+A squat-like device: a 15 mm shaft, 0.5 m of strap (k = 2e5 N/m, c = 8000 N s/m), the
+person's 40 kg moving mass on the handle, no axle losses (so every joule is accounted for
+by the strap's damper and the person)."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from flywheel_mj.cli import main
+from flywheel_mj.driver import simulate
+from flywheel_mj.metrics import session_metrics
+from flywheel_mj.model import compile_model, scene_path
+from flywheel_mj.params import Device, ParameterError, Simulation
+from flywheel_mj.person import BRAKE, CONCENTRIC, PERSON_USERDATA, SLOTS, Person
+
+SQUAT = Device(mode="strap", inertia=0.05, pulley_radius=0.015, strap_length=0.5, handle_mass=40.0,
+               damping=0.0, friction=0.0, strap_stiffness=2e5, strap_damping=8000.0)
+SIM = Simulation(t_end=10.0)
+
+
+@pytest.fixture(scope="module")
+def squat():
+    return simulate(SQUAT, Person(), SIM)
+
+
+def test_the_person_completes_the_reps_it_was_given(squat):
+    assert squat.meta["reps_completed"] == 7 and len(squat.meta["rep_spans"]) == 7
+    assert len(session_metrics(squat).reps) == 7
+
+
+def test_the_concentric_phase_ends_at_the_turnaround(squat):
+    """Each rep pulls until the strap is fully out (paid-out length L, the yo-yo
+    turnaround): the handle's farthest position is L plus the strap's stretch there, and the
+    pull ends within a few steps after it (the person reacts when the handle turns back)."""
+    L, h = SQUAT.strap_length, SIM.dt
+    for a, b, _ in squat.meta["rep_spans"]:
+        paid = squat.paid_out[a:b + 1]
+        assert abs(np.max(paid) - L) <= 2.0 * h * np.max(np.abs(squat.v[a:b + 1]))  # one step's payout
+        x_max = np.max(squat.x[a:b + 1])  # x = p(θ) + s with p ≤ L: within the stretch of L
+        assert L - 1e-3 * L <= x_max <= L + np.max(squat.stretch[a:b + 1]) + 1e-12
+        turn = a + int(np.argmax(paid))
+        assert 0 <= b - turn <= 50  # within 50 ms of the turnaround
+
+
+def test_the_handle_comes_to_rest_near_the_start_each_rep(squat):
+    """The brake's constant-deceleration rule lands the handle at stop_margin: the rep ends
+    when the handle is at rest (|v| ≤ v_max/100) or has reached stop_margin, so within 1 cm
+    of it and slower than 2% of the rep's peak speed (the taut strap's stretch keeps
+    changing as the brake force falls; measured under 0.1 mm and 0.04 m/s)."""
+    person = Person()
+    for a, _, c in squat.meta["rep_spans"]:
+        assert abs(squat.x[c] - person.stop_margin) <= 0.01
+        assert abs(squat.v[c]) <= 0.02 * np.max(np.abs(squat.v[a:c]))
+
+
+def test_energy_balance_closes_for_the_person(squat):
+    """The person's work = ΔK_handle + ΔK_wheel + ΔU + the strap's dissipation (no axle
+    losses): to round-off with the integrator-matched estimators."""
+    m = session_metrics(squat)
+    assert m.balance_residual <= 1e-9 * m.work and m.work > 1000.0
+
+
+def test_work_per_rep_rises_and_peak_speed_falls_with_inertia():
+    """The literature's trend (doi:10.1519/JSC.0000000000001635; doi:10.1080/02640414.2020.1860472):
+    a heavier wheel is pulled slower, through the same range, against more force."""
+    works, speeds = [], []
+    for inertia in (0.025, 0.05, 0.1):
+        traj = simulate(SQUAT.replace(inertia=inertia), Person(reps=3), Simulation(t_end=5.0))
+        reps = [r.person for r in session_metrics(traj).reps[1:]]
+        works.append(np.mean([r.con_work for r in reps]))
+        speeds.append(np.mean([r.peak_handle_speed for r in reps]))
+    assert works[0] < works[1] < works[2]
+    assert speeds[0] > speeds[1] > speeds[2]
+
+
+def test_the_person_runs_natively_in_a_plain_mujoco_loop(squat):
+    """The person is the plugin's: the shipped MJCF with the person's userdata slots set by
+    hand, stepped by mj_step with no package code, is the package's run bit for bit."""
+    model = compile_model(SQUAT)
+    model.opt.timestep = SIM.dt
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+    data.userdata[PERSON_USERDATA:PERSON_USERDATA + len(SLOTS)] = Person().userdata(SQUAT)
+    hinge = model.joint("hinge").dofadr[0]
+    omega = [data.qvel[hinge]]
+    for _ in range(SIM.n_steps):
+        mujoco.mj_step(model, data)
+        omega.append(data.qvel[hinge])
+    fixed = simulate(SQUAT, Person(), SIM.replace(events="off"))  # MuJoCo's own fixed step
+    np.testing.assert_array_equal(np.array(omega), fixed.omega)
+    assert scene_path().name == "scene.xml"
+
+
+def test_the_person_slots_are_the_mjcf_attribute():
+    text = (scene_path().parent / "flywheel.xml").read_text()
+    assert f'<config key="person" value="{PERSON_USERDATA}"/>' in text
+    model = compile_model(SQUAT)
+    assert model.nuserdata >= PERSON_USERDATA + len(SLOTS)
+
+
+def test_fast_path_equals_the_plain_loop_for_the_person():
+    a = simulate(SQUAT, Person(reps=2), Simulation(t_end=3.0))
+    b = simulate(SQUAT, Person(reps=2), Simulation(t_end=3.0), fast=False)
+    np.testing.assert_array_equal(a.omega, b.omega)
+    assert np.array_equal(a.meta["phase"], b.meta["phase"])
+    assert set(np.unique(a.meta["phase"])) >= {CONCENTRIC, BRAKE}
+
+
+@pytest.mark.parametrize("key,value,needle", [
+    ("v_max", "0", "v_max"), ("v_max", "-1", "v_max"), ("eccentric_factor", "0.9", "eccentric_factor"),
+    ("brake_onset", "1.5", "brake_onset"), ("brake_onset", "-0.1", "brake_onset"),
+    ("f_max", "2e4", "f_max"), ("reps", "2.5", "reps"), ("fatigue_per_rep", "1", "fatigue_per_rep"),
+])
+def test_bad_person_input_is_one_line_exit_2(tmp_path, capsys, key, value, needle):
+    out = tmp_path / "out"
+    argv = ["simulate", "--set", "mode=strap", "--set", "drive=person", "--set", f"{key}={value}",
+            "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and not out.exists()
+
+
+def test_the_person_needs_the_strap_mode(tmp_path, capsys):
+    assert main(["simulate", "--set", "drive=person", "--out", str(tmp_path / "o")]) == 2
+    assert "mode = strap" in capsys.readouterr().err
+    with pytest.raises(ParameterError, match="mode = strap"):
+        simulate(Device(), Person())
+    with pytest.raises(ParameterError, match="only to drive = person"):
+        main_args = ["simulate", "--set", "f_max=100", "--out", str(tmp_path / "p")]
+        from flywheel_mj.config import load_config
+        load_config(None, main_args[2:3])
