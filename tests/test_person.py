@@ -131,3 +131,28 @@ def test_the_person_needs_the_strap_mode(tmp_path, capsys):
         main_args = ["simulate", "--set", "f_max=100", "--out", str(tmp_path / "p")]
         from flywheel_mj.config import load_config
         load_config(None, main_args[2:3])
+
+
+def test_a_seeded_population_of_people_is_reproducible(tmp_path):
+    """`study population` with drive = person draws f_max, v_max, brake onset and fatigue
+    per user, from (seed, user) only: two runs, on 1 and 2 workers, give the same rows; a
+    different seed gives different people."""
+    cfg = tmp_path / "people.toml"
+    cfg.write_text(
+        '[device]\nmode = "strap"\ninertia = 0.05\npulley_radius = 0.015\nstrap_length = 0.5\n'
+        'handle_mass = 40.0\ndamping = 0.0\nfriction = 0.0\nstrap_stiffness = 2e5\n'
+        'strap_damping = 8000.0\n[workout]\ndrive = "person"\nreps = 2\n[simulation]\nt_end = 4.0\n'
+        '[population]\nn = 4\nchunk = 2\n'
+        'f_max = {dist = "normal", mean = 2400, std = 300, min = 1500, max = 3500}\n'
+        'v_max = {dist = "uniform", low = 2.5, high = 3.5}\n'
+        'brake_onset = {dist = "uniform", low = 0.8, high = 1.0}\n'
+        'fatigue_per_rep = {dist = "uniform", low = 0.0, high = 0.05}\n')
+    runs = []
+    for workers, seed in ((1, 0), (2, 0), (1, 1)):
+        out = tmp_path / f"w{workers}s{seed}"
+        assert main(["study", "population", "--config", str(cfg), "--workers", str(workers),
+                     "--seed", str(seed), "--out", str(out)]) == 0
+        runs.append((out / "population.csv").read_text())
+    assert runs[0] == runs[1] and runs[0] != runs[2]
+    header = runs[0].splitlines()[0].split(",")
+    assert {"f_max", "v_max", "brake_onset", "fatigue_per_rep", "ecc_con_ratio", "work_per_rep"} <= set(header)

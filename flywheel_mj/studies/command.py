@@ -222,6 +222,9 @@ def run_population_command(args) -> int:
     from ..budget import POPULATION_SECONDS_PER_SIM_SECOND, check_batch
     path = "fast" if not args.mujoco else config.sim.integrator
     per_user = POPULATION_SECONDS_PER_SIM_SECOND.get(path, POPULATION_SECONDS_PER_SIM_SECOND["rk4"])
+    if config.workout.get("drive") == "person":  # each person is a strap-mode simulate
+        from ..budget import estimate
+        per_user = estimate(config)["seconds"] / config.sim.t_end
     columns = len(spec.value_columns) + 6 + 4 * len(config.profile.windows())
     check_batch(spec.n, per_user * config.sim.t_end, 24 * (columns + 1), out, what="population",
                 workers=1 if not args.mujoco else (args.workers or os.cpu_count() or 1))
@@ -247,7 +250,10 @@ def run_population_command(args) -> int:
             "parameters": result.config.as_dict(),
             "metrics": summary, "cross_check": result.check})
         population_figure(result, stage / "population.png")
-    for name in ("work", "peak_power", "mean_power", "peak_omega", "peak_energy"):
+    people = config.workout.get("drive") == "person"
+    names = (("work_per_rep", "ecc_work_per_rep", "ecc_con_ratio", "con_peak_power", "peak_handle_speed",
+              "reps_completed") if people else ("work", "peak_power", "mean_power", "peak_omega", "peak_energy"))
+    for name in names:
         s = summary[name]
         print(f"{name:>12}: mean {s['mean']:.4g} ± {s['std']:.3g} (p5 {s['p5']:.4g}, p50 {s['p50']:.4g}, "
               f"p95 {s['p95']:.4g})")
@@ -281,10 +287,15 @@ def population_figure(result, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     s, cols = result.summary, {n: j for j, n in enumerate(result.columns)}
-    reps = sorted({int(n[3:].split("_")[0]) for n in cols
-                   if n.startswith("rep") and s.count[cols[n]] > 0})
+    import re
+    reps = sorted({int(found.group(1)) for n in cols
+                   if (found := re.match(r"rep(\d+)_", n)) and s.count[cols[n]] > 0})
     panels = [("work", "session work (J)"), ("peak_power", "peak power (W)"), ("mean_power", "mean power (W)"),
               ("peak_omega", "peak ω (rad/s)"), ("peak_energy", "stored energy ½Iω²_peak (J)")]
+    if "ecc_con_ratio" in cols:  # a population of people
+        panels = [("work_per_rep", "concentric work per rep (J)"), ("ecc_work_per_rep", "eccentric work per rep (J)"),
+                  ("ecc_con_ratio", "ecc:con peak power"), ("con_peak_power", "concentric peak power (W)"),
+                  ("peak_handle_speed", "peak handle speed (m/s)")]
     fig, axs = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
     for ax, (name, label) in zip(axs.flat, panels + [(None, "peak power per rep (W)")]):
         names = [name] if name else [f"rep{r}_peak_power" for r in (reps[0], reps[-1])] if reps else []

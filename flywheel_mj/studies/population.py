@@ -45,7 +45,9 @@ DISTRIBUTIONS = {"constant": ("value",), "uniform": ("low", "high"), "normal": (
 #: [workout] keys a population may draw (numbers; the protocol's structure stays shared).
 DRAWABLE = ("amplitude", "rep_duration", "rest", "rise", "fall", "fatigue_per_rep", "fatigue_rate",
             "recovery_rate", "brake_amplitude", "brake_duration", "noise_std", "noise_lf_std",
-            "noise_bandwidth", "omega_max")
+            "noise_bandwidth", "omega_max",
+            # the person's (drive = person)
+            "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin")
 OPTIONS = {"seed": 0, "n": 1000, "check_users": 4, "chunk": 1000}
 #: The population when the config has no [population] table: seed-like users.
 DEFAULT_TABLE = {
@@ -156,7 +158,8 @@ def user_profile(workout: dict, spec: PopulationSpec, index: int):
     """(values, profile) of user `index`: the base [workout] with the user's draws."""
     values = user_values(spec, index)
     try:
-        return values, build_profile({**workout, **values})
+        unit = "N" if workout.get("drive") == "person" else "N m"  # the person pulls the handle
+        return values, build_profile({**workout, **values}, unit=unit)
     except ParameterError as err:
         drawn = ", ".join(f"{k} = {v:g}" for k, v in values.items() if k != "noise_seed")
         raise ParameterError(f"population: user {index} ({drawn}) is invalid: {err}") from None
@@ -277,8 +280,43 @@ class ChunkTask:
     mujoco: bool = False
 
 
+#: Per-user columns of a population of people (drive = person): the session, then the means
+#: over the user's completed reps after the first (which starts from rest).
+PERSON_COLUMNS = ("work", "mean_power", "reps_completed", "work_per_rep", "ecc_work_per_rep",
+                  "ecc_con_ratio", "con_peak_power", "ecc_peak_power", "peak_handle_speed")
+
+
+def person_row(traj) -> np.ndarray:
+    """`PERSON_COLUMNS` of one person's run."""
+    from ..metrics import session_metrics
+    m = session_metrics(traj)
+    reps = [r.person for r in m.reps[1:]] or [r.person for r in m.reps]
+    mean = (lambda name: float(np.mean([getattr(r, name) for r in reps]))) if reps else (lambda _: np.nan)
+    return np.array([m.work, m.mean_power, traj.meta["reps_completed"], mean("con_work"),
+                     mean("ecc_work"), mean("ecc_con_ratio"), mean("con_peak_power"),
+                     mean("ecc_peak_power"), mean("peak_handle_speed")])
+
+
+def run_person_chunk(task: "ChunkTask") -> tuple[np.ndarray, np.ndarray]:
+    """The task's people, each in MuJoCo's `simulate` (the person is a closed loop in the
+    input plugin: there is no vectorized path for it)."""
+    from ..driver import simulate
+    from ..model import compile_model
+    cfg = task.config
+    model = compile_model(cfg.device)
+    keys = task.spec.value_columns
+    values, rows = [], []
+    for i in range(task.start, task.stop):
+        drawn, person = user_profile(cfg.workout, task.spec, i)
+        values.append([drawn[k] for k in keys])
+        rows.append(person_row(simulate(cfg.device, person, cfg.sim, model=model)))
+    return np.array(values, dtype=float), np.array(rows)
+
+
 def run_chunk(task: ChunkTask) -> tuple[np.ndarray, np.ndarray]:
     """(drawn values (m, keys + noise_seed), metrics (m, columns)) of the task's users."""
+    if task.config.workout.get("drive") == "person":
+        return run_person_chunk(task)
     cfg = task.config
     drawn = [user_profile(cfg.workout, task.spec, i) for i in range(task.start, task.stop)]
     batch = InputBatch.from_profiles([p for _, p in drawn], cfg.sim.t_end)
@@ -348,9 +386,12 @@ def run_population(config, spec: PopulationSpec, *, mujoco: bool = False, worker
     gets each chunk in order with the metric column names (e.g. to stream a CSV),
     `progress(done, total)` after each.
     Results depend on (config, spec) only: not on workers nor scheduler."""
-    if config.device.mode != "rigid":
-        raise ParameterError("study population is for the rigid mode (mode = rigid)")
-    config = dataclasses.replace(config, sim=config.sim.replace(input="held"))
+    people = config.workout.get("drive") == "person"
+    if config.device.mode != "rigid" and not people:
+        raise ParameterError("study population is for the rigid mode (mode = rigid), or for "
+                             "people (drive = person, mode = strap)")
+    if not people:
+        config = dataclasses.replace(config, sim=config.sim.replace(input="held"))
     if config.workout.get("profile") == "csv" and "amplitude" in spec.keys:
         raise ParameterError("[population] amplitude: profile = csv takes its torque from the file")
     user_profile(config.workout, spec, 0)  # bad parameters fail here, before any worker starts
@@ -360,7 +401,8 @@ def run_population(config, spec: PopulationSpec, *, mujoco: bool = False, worker
     kept, summary, columns = {}, None, ()
     for task, (values, rows) in zip(tasks, ordered_map(run_chunk, tasks, workers=workers, scheduler=scheduler)):
         if summary is None:
-            columns = BatchMetrics.columns((rows.shape[1] - len(SESSION_METRICS)) // len(REP_METRICS))
+            columns = PERSON_COLUMNS if people else BatchMetrics.columns(
+                (rows.shape[1] - len(SESSION_METRICS)) // len(REP_METRICS))
             summary = Summary(columns)
         summary.add(rows)
         kept.update({i: rows[i - task.start] for i in sample if task.start <= i < task.stop})
@@ -368,6 +410,11 @@ def run_population(config, spec: PopulationSpec, *, mujoco: bool = False, worker
             on_rows(task.start, values, rows, columns)
         if progress is not None:
             progress(task.stop, spec.n)
+    if people:  # every person ran in MuJoCo's simulate: nothing to cross-check
+        check = {"users": [], "passed": True, "integrator": config.sim.integrator,
+                 "max_omega_difference": 0.0, "max_run_metric_difference": 0.0,
+                 "note": "drive = person: every user ran in MuJoCo's simulate"}
+        return PopulationResult(spec.n, config, columns, summary, check, "mujoco people")
     check = cross_check(config, spec, sample, kept)
     return PopulationResult(spec.n, config, columns, summary, check,
                             "mujoco" if mujoco else "fast")
