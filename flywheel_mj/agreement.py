@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
-from .trajectory import Trajectory
+from .trajectory import StrapTrajectory, Trajectory
 
 
 @dataclass(frozen=True)
@@ -60,8 +61,9 @@ def reference_for(traj: Trajectory, profile, *, omega0: float | None = None):
     omega0 = float(traj.omega[0]) if omega0 is None else omega0
     if traj.device.mode == "strap":
         from .reference import solve_strap  # scipy's integrators: only the strap needs them
+        strap = cast(StrapTrajectory, traj)   # a strap-mode device's runs are StrapTrajectory
         return solve_strap(traj.device, profile, traj.t, input=traj.sim.input, dt=traj.sim.dt,
-                           omega0=omega0, x0=float(traj.x[0]), v0=float(traj.v[0]))
+                           omega0=omega0, x0=float(strap.x[0]), v0=float(strap.v[0]))
     # One-stage integrators see τ(t_k) only; with input = continuous their reference
     # is still the continuous ODE, against which they are first order.
     from .reference import solve

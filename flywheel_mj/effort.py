@@ -10,8 +10,10 @@ from __future__ import annotations
 import csv
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -116,7 +118,7 @@ class Noisy:
     `seed` gives the same noise. The white part's samples are kinks: `breakpoints`
     lists them, so an accurate integrator never steps over one."""
 
-    base: object
+    base: Callable[..., Any]
     white: float = 0.0
     low: float = 0.0
     bandwidth: float = 0.5
@@ -232,8 +234,9 @@ def read_profile_csv(path: str | Path, *, unit: str = "N m") -> Tabulated:
     rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
     if len(rows) < 3 or len(rows[0]) < 2:
         raise ParameterError(f"profile_file: {path} needs a header and at least 2 rows of time, value")
-    head = [_UNIT.match(h) for h in rows[0]]
-    if not all(head):
+    matches = [_UNIT.match(h) for h in rows[0]]
+    head = [m for m in matches if m is not None]
+    if len(head) < len(matches):
         raise ParameterError(f"profile_file: bad header {rows[0]} (expected e.g. 't [s], tau [N m]')")
     names = [m.group(1).lower() for m in head]
     it = _profile_column(names, PROFILE_TIME_NAMES, path, "time")
@@ -275,7 +278,7 @@ class ForceVelocity:
     the speed at which the user can no longer push; braking (u ≤ 0) is left as u(t).
     Closed loop: the simulation must evaluate it from the state, at every stage."""
 
-    base: object
+    base: Callable[..., Any]
     omega_max: float = 30.0
 
     def __post_init__(self):

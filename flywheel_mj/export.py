@@ -57,6 +57,8 @@ def scene_xml(device: Device = Device(), sim: Simulation = Simulation()) -> str:
     model = spec.compile()
     root = ET.fromstring(spec.to_xml())
     option = root.find("option")
+    if option is None:                 # MjSpec leaves out an <option> that is all defaults
+        option = ET.SubElement(root, "option")
     option.set("timestep", _num(spec.option.timestep))
     for element in root.iter():
         name = element.get("name")
@@ -65,8 +67,8 @@ def scene_xml(device: Device = Device(), sim: Simulation = Simulation()) -> str:
         obj = getattr(spec, element.tag)(name)
         if element.get("pos") is not None:
             element.set("pos", _nums(obj.pos))
-        if element.tag == "body" and element.find("inertial") is not None:
-            inertial = element.find("inertial")
+        inertial = element.find("inertial") if element.tag == "body" else None
+        if inertial is not None:
             inertial.set("pos", _nums(obj.ipos))
             inertial.set("mass", _num(obj.mass))
             inertial.set("diaginertia", _nums(obj.inertia))

@@ -9,6 +9,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from .params import ParameterError
 
@@ -76,7 +77,7 @@ NULL_NOTE = ("null stands for a number that is not finite (NaN: undefined, e.g. 
              "with a zero denominator, or infinity), which JSON cannot represent")
 
 
-def finite_json(value) -> tuple[object, bool]:
+def finite_json(value) -> tuple[Any, bool]:
     """(`value` as plain JSON types with every non-finite number replaced by None, whether
     any was replaced), recursively through dicts, lists, tuples and NumPy values."""
     if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):

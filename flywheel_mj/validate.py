@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, cast
 
 import numpy as np
 
@@ -55,7 +55,7 @@ STIFF = STRAP.replace(strap_stiffness=1e5, strap_length=100.0, strap_damping=280
 class Scenario:
     name: str
     device: Device
-    profile: object  #: a PulseTrain, or a closed-loop drive
+    profile: PulseTrain | ForceVelocity  #: a pulse train, or a closed-loop drive
     t_end: float = 8.0
     omega0: float = 0.0          #: rad/s
     reference: str = "closed form"  #: which reference applies (for the table)
@@ -251,7 +251,7 @@ def _observed_order(scn, integrator, input_mode, events="locate") -> float | Non
 
 def checks_for(scn: Scenario, row: Row) -> list[Check]:
     """The tolerances a row must meet, each with its reason."""
-    out = []
+    out: list[Check] = []
     d = scn.device
     rk4 = row.integrator == "rk4"
     if d.mode == "strap":
@@ -383,7 +383,8 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
         row.bound = (ringing_bound if events == "locate" else turnaround_bound)(
             scn.device, agree.reference, DT)
     elif scn.kind == "stiff":
-        row.bound = stiff_bound(scn.device, scn.profile.pulse.amplitude, scn.profile.pulse.duration)
+        pulse = cast(PulseTrain, scn.profile).pulse   # the stiff scenario: open-loop pulses
+        row.bound = stiff_bound(scn.device, pulse.amplitude, pulse.duration)
     row.checks = checks_for(scn, row)
     return row
 

@@ -16,9 +16,9 @@ def _circle_angles(n: int, edges: list[float]) -> np.ndarray:
     """Uniform angles k·2π/n, less those within ¼ step of an edge, plus the edges (sorted)."""
     step = 2 * math.pi / n
     uni = np.arange(n) * step
-    edges = np.mod(np.asarray(edges), 2 * math.pi)
-    gap = np.abs((uni[:, None] - edges[None, :] + math.pi) % (2 * math.pi) - math.pi)
-    return np.sort(np.concatenate((uni[gap.min(axis=1) > 0.25 * step], edges)))
+    at = np.mod(np.asarray(edges), 2 * math.pi)
+    gap = np.abs((uni[:, None] - at[None, :] + math.pi) % (2 * math.pi) - math.pi)
+    return np.sort(np.concatenate((uni[gap.min(axis=1) > 0.25 * step], at)))
 
 
 def spoked_mesh(R, ri, rh, rb, n_spokes, w, thick, n):
@@ -101,16 +101,18 @@ def _stepped_extrusion(pts, tris, half):
     level present there, so the surface is closed and has no T-junctions.
     """
     import trimesh
-    levels = {}
+    levels: dict[int, set[float]] = {}
     for t, h in zip(tris, half):
         for v in t:
             levels.setdefault(int(v), set()).update((h, -h))
-    index, verts = {}, []
+    index: dict[tuple[int, float], int] = {}
+    verts: list[tuple[float, float, float]] = []
     for v in sorted(levels):
         for z in sorted(levels[v]):
             index[(v, z)] = len(verts)
             verts.append((pts[v][0], pts[v][1], z))
-    faces, sides = [], {}
+    faces: list[tuple[int, int, int]] = []
+    sides: dict[tuple[int, int], dict[tuple[int, int], float]] = {}
     for (a, b, c), h in zip(tris.tolist(), half.tolist()):
         faces.append((index[(a, h)], index[(b, h)], index[(c, h)]))
         faces.append((index[(a, -h)], index[(c, -h)], index[(b, -h)]))

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -85,7 +86,7 @@ def wheel_spec(wheel: Wheel, device: Device = Device(), *, pulley_mass: float = 
 
 def mesh_bytes(wheel: Wheel) -> bytes:
     """The wheel's mesh as binary STL (float32 vertices: ~1e-7 relative in the inertia)."""
-    return wheel.mesh.export(file_type="stl")
+    return cast(bytes, wheel.mesh.export(file_type="stl"))   # binary STL: bytes
 
 
 def compile_wheel(spec):

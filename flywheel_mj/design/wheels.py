@@ -20,13 +20,18 @@ longer than 2π/N of turn, lies between the N-gon and the circle.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..params import ParameterError
 from .extrude import spoked_mesh
+
+if TYPE_CHECKING:                     # trimesh is imported where a mesh is built
+    from trimesh import Trimesh
 
 SHAPES = ("disk", "rim", "spoked", "mesh")
 
@@ -62,7 +67,7 @@ class Wheel:
     """A wheel design: its mesh (m, axle +z, centre of mass at the origin) and mass."""
 
     shape: str
-    mesh: object                  #: trimesh.Trimesh
+    mesh: Trimesh
     mass: float                   #: kg
     dims: dict = field(default_factory=dict)   #: the dimensions used, m (and counts)
     closed_form: float = math.nan  #: kg m², the ideal (circular) shape at this mass
@@ -260,7 +265,7 @@ def from_mesh(path: str | Path, *, mass: float | None = None, density: float | N
         mesh = trimesh.load(str(path), force="mesh")
     except Exception as err:  # trimesh raises many kinds
         raise ParameterError(f"mesh: cannot read {path}: {str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
-    if not hasattr(mesh, "is_watertight") or len(mesh.faces) == 0:
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ParameterError(f"mesh: {path} holds no triangle mesh")
     if not mesh.is_watertight:
         raise ParameterError(f"mesh: {path} is not watertight ({len(mesh.faces)} faces, open edges): "
@@ -278,7 +283,7 @@ def from_mesh(path: str | Path, *, mass: float | None = None, density: float | N
         warn(f"mesh: {path} has its centre of mass {off:.4g} m off its {axis} axis: re-centred onto "
              "the axle (the wheel turns about the axis through its centre of mass)")
     swap = {"x": [[0, 0, 1], [0, 1, 0], [-1, 0, 0]], "y": [[1, 0, 0], [0, 0, 1], [0, -1, 0]],
-            "z": np.eye(3)}[axis]
+            "z": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}[axis]
     T = np.eye(4)
     T[:3, :3] = swap
     mesh.apply_transform(T)
@@ -290,7 +295,7 @@ def from_mesh(path: str | Path, *, mass: float | None = None, density: float | N
                  hoop_inertia(m, r), "M R_max^2 (upper bound)", math.nan)
 
 
-BUILDERS = {"disk": disk, "rim": rim, "spoked": spoked, "mesh": from_mesh}
+BUILDERS: dict[str, Callable[..., Wheel]] = {"disk": disk, "rim": rim, "spoked": spoked, "mesh": from_mesh}
 
 
 def build(shape: str, **params) -> Wheel:

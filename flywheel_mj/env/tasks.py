@@ -80,7 +80,7 @@ class FlywheelTask(base.Task):
     #: Observation name → shape; the order of the observation dict.
     OBSERVATIONS: dict[str, tuple[int, ...]] = {}
     #: Phases in which the action acts; in the others (rest, done) the torque is 0.
-    ACTIVE_PHASES = ("hold", "concentric", "eccentric")
+    ACTIVE_PHASES: tuple[str, ...] = ("hold", "concentric", "eccentric")
 
     def __init__(self, *, max_torque: float = 10.0, random=None, flat_observation=False):
         self._setup(_check("max_torque", max_torque, "N m", 0.0, 1e3), random, flat_observation)

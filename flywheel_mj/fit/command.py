@@ -26,13 +26,14 @@ import argparse
 import dataclasses
 import os
 from pathlib import Path
+from typing import Any
 
 from ..errors import warn
 from ..params import ParameterError
 
-from .estimate import PARAMS
+from .estimate import PARAMS, FitResult
 from .laws import LAWS
-from .strap import STRAP_PARAMS
+from .strap import STRAP_PARAMS, StrapFitResult
 
 FITTABLE = tuple(PARAMS)
 #: Parameters a strap fit can estimate (FITTABLE and the strap's own), with their units.
@@ -302,7 +303,7 @@ def run_impulses(args: argparse.Namespace, base) -> int:
     imp = load_impulses(args.data, per_rev, option=option)
     result = fit_impulses(imp, inertia=device.inertia, law=args.drag_law, confidence=args.confidence)
     fitted = device.replace(**result.device_values())
-    summary = {"fit": result.as_dict(), "device": dataclasses.asdict(fitted)}
+    summary: dict[str, Any] = {"fit": result.as_dict(), "device": dataclasses.asdict(fitted)}
     text = None
     if args.write_config:
         notes = [f"# {e.name}: {e.reason}; set to 0" for e in result.estimates.values() if not e.identifiable]
@@ -387,6 +388,7 @@ def run(args: argparse.Namespace) -> int:
     if ignored:
         raise ParameterError(f"--{ignored[0].replace('_', '-')} gives a value for a parameter that is "
                              f"fitted (leave it out of --params to hold it fixed)")
+    result: FitResult | StrapFitResult
     if mode == "strap":
         from .strap import fit_strap
         result = fit_strap(trace, params=names, base=device, channels=args.channels or "auto",
@@ -399,9 +401,10 @@ def run(args: argparse.Namespace) -> int:
         if not trace.has_torque:        # after the checks: a bad input's error stays the only line
             warn(f"{args.data}: " + ("its tau_user column is 0 throughout" if trace.tau is not None else
                                       "no tau_user column (N m)") + ": fitted as a spin-down, with no applied torque")
-    summary = {"data": {"file": str(args.data), "n_points": trace.n, "columns": dict(trace.columns),
-                        "t_start": float(trace.t[0]), "t_end": float(trace.t[-1]), **data},
-               "fit": result.as_dict(), "device": dataclasses.asdict(result.device)}
+    summary: dict[str, Any] = {
+        "data": {"file": str(args.data), "n_points": trace.n, "columns": dict(trace.columns),
+                 "t_start": float(trace.t[0]), "t_end": float(trace.t[-1]), **data},
+        "fit": result.as_dict(), "device": dataclasses.asdict(result.device)}
     text = config_text(result, base) if args.write_config else None
     if args.write_config:
         summary["config"] = str(args.write_config)

@@ -195,7 +195,7 @@ def make_trace(t, *, omega=None, theta=None, tau=None, force=None, tension=None,
     if t.ndim != 1 or t.size < 2:
         raise ParameterError(f"trace {source}: needs at least 2 samples (got {t.size})")
     named = {"t": t, "omega": omega, "theta": theta, "tau": tau, "force": force, "tension": tension, "x": x}
-    out = {}
+    out: dict[str, np.ndarray | None] = {}
     for role, values in named.items():
         if values is None:
             out[role] = None
@@ -219,7 +219,7 @@ def make_trace(t, *, omega=None, theta=None, tau=None, force=None, tension=None,
         k = int(bad[0])
         raise ParameterError(f"trace {source}: time must increase strictly, but t = {t[k + 1]:g} s "
                              f"at data row {k + 2} follows t = {t[k]:g} s")
-    return Trace(out["t"], out["omega"], out["theta"], out["tau"], source, columns,
+    return Trace(t, out["omega"], out["theta"], out["tau"], source, columns,
                  out["force"], out["tension"], out["x"])
 
 

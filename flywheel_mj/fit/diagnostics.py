@@ -49,8 +49,8 @@ def noise_floor(imp: Impulses, segments) -> float:
             d3.append(f - 3 * e + 3 * b - a)
     if len(d3) < 10:
         return math.nan
-    d3 = np.asarray(d3)
-    return float(1.4826 * np.median(np.abs(d3 - np.median(d3))) / math.sqrt(20.0))
+    d = np.asarray(d3)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(20.0))
 
 
 def runs_test(residual: np.ndarray, segment: np.ndarray) -> tuple[float, int, float]:

@@ -36,7 +36,9 @@ and the same, not independent, so the trailing run is kept once (its first sampl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import Any, cast
 
 import numpy as np
 
@@ -137,7 +139,7 @@ def linear_fit(t, omega) -> tuple[float, float]:
 def initial_guess(trace: Trace, names, base: Device) -> dict:
     """Closed-form first guess (module docstring): {name: value} for names and omega0."""
     t = trace.t - trace.t[0]
-    w = trace.omega if trace.omega is not None else np.gradient(trace.theta, t)
+    w = trace.omega if trace.omega is not None else np.gradient(cast(np.ndarray, trace.theta), t)
     noise = np.median(np.abs(np.diff(w))) / (0.6745 * math.sqrt(2.0))   # robust σ of ω
     sgn = np.where(np.abs(w) > 3.0 * noise, np.sign(w), 0.0)
     cols = {"inertia": w, "L0": -np.ones_like(t), "damping": cumtrapz(w, t),
@@ -244,10 +246,11 @@ class _Model:
         from ..profiles import zero_profile
         self.trace, self.signal, self.names, self.base = trace, signal, tuple(names), base
         self.rel = trace.t - trace.t[0]
-        self.profile = zero_profile()
-        self.grid, self.torque_error = None, 0.0
+        self.profile: Callable[[Any], np.ndarray] = zero_profile()
+        self.grid: np.ndarray | None = None
+        self.torque_error = 0.0
         self.calls, self.progress = 0, None
-        if trace.has_torque:
+        if trace.tau is not None and trace.has_torque:
             self.torque_error = torque_interpolation_error(trace.t, trace.tau)
             span = float(self.rel[-1])
             n = max(1, int(math.ceil(span / max_step)))

@@ -153,18 +153,23 @@ def _is_number(text: str) -> bool:
     return True
 
 
+def _name_and_unit(h: str) -> tuple[str, str | None]:
+    """(name in lower case, unit or None) of a header cell such as ``t_impulse [s]``."""
+    m = HEADER.match(h)
+    return (m.group(1).lower(), m.group(2)) if m else (h.strip().lower(), None)
+
+
 def _read_impulse_csv(path: Path, lines) -> np.ndarray:
     rows = list(csv.reader([s for _, s in lines]))
     header = rows[0]
-    names = [(HEADER.match(h).group(1).lower(), HEADER.match(h).group(2)) if HEADER.match(h) else
-             (h.strip().lower(), None) for h in header]
+    names = [_name_and_unit(h) for h in header]
     col = [i for i, (n, _) in enumerate(names) if n == "t_impulse"]
     if not col:
         raise ParameterError(f"impulses {path}: line {lines[0][0]} is not a number ({lines[0][1]!r}) nor a "
                              "header with a t_impulse column")
     i = col[0]
     factor = unit_factor("t", header[i], names[i][1])
-    values = []
+    values: list[float] = []
     for (k, _), row in zip(lines[1:], rows[1:]):
         cell = row[i].strip() if i < len(row) else ""
         try:

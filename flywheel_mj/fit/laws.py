@@ -254,8 +254,8 @@ def segment_scatter(imp: Impulses, segments, fit: LawFit, *, max_rel_halfwidth: 
     held at the joint fit's): per parameter the values of the segments that identify it,
     their mean, standard deviation, relative scatter and correlation with the segment's
     mean speed (a constant law shows none; b growing with speed is a quadratic law's mark)."""
-    per = {n: [] for n in fit.names}
-    speeds = []
+    per: dict[str, list[float]] = {n: [] for n in fit.names}
+    speeds: list[float] = []
     for k, s in enumerate(segments):
         x0 = np.concatenate([[fit.values[n] for n in fit.names], [fit.omega0[k]], [fit.theta0[k]]])
         try:
@@ -268,17 +268,17 @@ def segment_scatter(imp: Impulses, segments, fit: LawFit, *, max_rel_halfwidth: 
             e = one.estimates[n]
             per[n].append(e.value if e.identifiable else np.nan)
     out = {}
-    speeds = np.asarray(speeds)
+    speed = np.asarray(speeds)
     for n, vals in per.items():
         v = np.asarray(vals, float)
         ok = np.isfinite(v)
         entry = {"segments_fitted": int(v.size), "segments_identified": int(ok.sum()),
                  "values": [None if not math.isfinite(a) else float(a) for a in v],
-                 "mean_speed_rad_s": [float(a) for a in speeds]}
+                 "mean_speed_rad_s": [float(a) for a in speed]}
         if ok.sum() >= 2:
             mean, sd = float(v[ok].mean()), float(v[ok].std(ddof=1))
             entry.update(mean=mean, std=sd, relative_scatter=sd / abs(mean) if mean else math.inf)
-            if ok.sum() >= 3 and np.ptp(speeds[ok]) > 0 and sd > 0:
-                entry["speed_correlation"] = float(np.corrcoef(speeds[ok], v[ok])[0, 1])
+            if ok.sum() >= 3 and np.ptp(speed[ok]) > 0 and sd > 0:
+                entry["speed_correlation"] = float(np.corrcoef(speed[ok], v[ok])[0, 1])
         out[n] = entry
     return out

@@ -76,12 +76,16 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..params import Device, ParameterError, field_specs
 from .data import Trace, check_points, check_strap_roles
 from .estimate import Estimate, Linearised, cumtrapz
+
+if TYPE_CHECKING:                               # scipy is imported where a fit solves
+    from ..reference.strap import StrapSolution
 
 #: Parameters a strap fit can estimate, and their units.
 STRAP_PARAMS = {"inertia": "kg m^2", "damping": "N m s", "friction": "N m", "handle_mass": "kg",
@@ -246,7 +250,7 @@ class _StrapModel:
         self.rel = trace.t - trace.t[0]
         self.profile = RecordedForce(self.rel, trace.force)
         self.n_solves = 0
-        self._cache = {}                    # the last few solutions, by parameter values
+        self._cache: dict[tuple[float, ...], StrapSolution] = {}  # the last few solutions, by parameter values
 
     def device(self, x) -> Device:
         return self.base.replace(**{n: float(v) for n, v in zip(self.names, x)})

@@ -242,7 +242,8 @@ def forcing_pieces(profile, t_end: float):
     if type(profile) is not PulseTrain or type(profile.pulse) not in (
             SinePulse, ConstantPulse, TrapezoidPulse):
         return None
-    p, raw = profile.pulse, []
+    p = profile.pulse
+    raw: list[tuple[float, float, dict[str, float]] | None] = []
     scales = profile.scales or (1.0,) * len(profile.starts)  # per-rep fatigue factors
     for s, scale in zip(profile.starts, scales):
         if type(p) is SinePulse:
@@ -250,7 +251,7 @@ def forcing_pieces(profile, t_end: float):
                                                 freq=math.pi / p.duration, origin=s)))
         elif type(p) is ConstantPulse:
             raw.append((s, s + p.duration, dict(tau=scale * p.amplitude)))
-        else:
+        elif type(p) is TrapezoidPulse:
             a, r, h, f = scale * p.amplitude, p.rise, p.hold, p.fall
             raw += [(s, s + r, dict(slope=a / r)) if r > 0 else None,
                     (s + r, s + r + h, dict(tau=a)) if h > 0 else None,

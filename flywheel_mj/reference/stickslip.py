@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from typing import TypeGuard
 
 import numpy as np
 
@@ -70,9 +71,22 @@ def _gauss_cumulative(edges, hmax, integrands):
     nodes = left[:, None] + 0.5 * width[:, None] * (_GL_X + 1.0)
     out = []
     for f in integrands(nodes):
-        parts = np.add.reduceat((f @ _GL_W) * 0.5 * width, first) if lens.size else []
+        parts = np.add.reduceat((f @ _GL_W) * 0.5 * width, first) if lens.size else np.zeros(0)
         out.append(np.concatenate(([0.0], np.cumsum(parts))))
     return out
+
+
+class _SpeedZero:
+    """solve_ivp's event for ω falling through zero while slipping in direction s (it reads
+    `terminal` and `direction` off the event): the integration stops there."""
+
+    terminal, direction = True, -1.0
+
+    def __init__(self, s: float):
+        self.s = s
+
+    def __call__(self, t, y):
+        return self.s * y[1]
 
 
 def _bisect(f, lo: float, hi: float) -> float:
@@ -225,11 +239,7 @@ class _NumericSegment(_Segment):
             loss = b * w + k * w * abs(w) + fs
             return np.array([w, (tau - loss) / I, tau * w, loss * w])
 
-        events = None
-        if s != 0.0:
-            def events(t, y):
-                return s * y[1]
-            events.terminal, events.direction = True, -1.0
+        events = _SpeedZero(s) if s != 0.0 else None
         from scipy.integrate import solve_ivp  # only here: the closed-form paths need no scipy
         sol = solve_ivp(rhs, (t0, self.c), np.array(y0, dtype=float), method="DOP853",
                         rtol=self.rtol, atol=self.atol, dense_output=True, events=events)
@@ -252,7 +262,7 @@ def _numeric_segments(profile, t_end, dev, rtol, atol):
     return [_NumericSegment(a, c, dev, profile, rtol, atol) for a, c in zip(cuts, cuts[1:])]
 
 
-def is_number(x) -> bool:
+def is_number(x: object) -> TypeGuard[float]:
     return isinstance(x, numbers.Real) and not isinstance(x, bool) and math.isfinite(x)
 
 
@@ -365,7 +375,8 @@ def _solve_continuous(dev, profile, t_eval, w0, method, rtol, atol):
             fric[i:] = -tc * (mode or 0.0)
     tau = profile_values(profile, t_eval, cols[1])
     fric[stuck] = -tau[stuck]
-    return ReferenceSolution(t_eval.copy(), *cols, stuck, tau, fric, n_events, nfev, used)
+    theta, omega, work, dissipated = cols
+    return ReferenceSolution(t_eval.copy(), theta, omega, work, dissipated, stuck, tau, fric, n_events, nfev, used)
 
 
 def _coastdown_solution(dev, t_eval, w0):

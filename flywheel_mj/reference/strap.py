@@ -41,6 +41,7 @@ The step is capped at 2/|λ_fast| (see `_Strap`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -340,9 +341,10 @@ def _continuous_segments(profile, t_end):
     scales = getattr(profile, "scales", ())      # per-rep factors: forcing_pieces ignores them
     pieces = forcing_pieces(profile, t_end) if all(x == 1.0 for x in scales) else None
     if pieces is not None:                       # pulse trains: the formulas, fast
-        segs = []
+        segs: list[tuple[float, float, Callable[..., float]]] = []
         for a, c, kw in pieces:
             tau, slope, amp, freq, origin = (kw[n] for n in ("tau", "slope", "amplitude", "freq", "origin"))
+            fn: Callable[..., float]
             if amp:
                 fn = (lambda t, a=a, tau=tau, slope=slope, amp=amp, freq=freq, origin=origin:
                       tau + slope * (t - a) + amp * math.sin(freq * (t - origin)))

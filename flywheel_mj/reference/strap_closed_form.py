@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from scipy.linalg import expm
@@ -185,6 +185,6 @@ def rigid_torque_profile(profile, device):
     """
     r = device.pulley_radius
     if type(profile) is PulseTrain and type(profile.pulse) in (SinePulse, ConstantPulse, TrapezoidPulse):
-        return dataclasses.replace(profile, pulse=dataclasses.replace(
-            profile.pulse, amplitude=profile.pulse.amplitude * r))
+        pulse = cast(SinePulse | ConstantPulse | TrapezoidPulse, profile.pulse)  # the dataclasses just checked
+        return dataclasses.replace(profile, pulse=dataclasses.replace(pulse, amplitude=pulse.amplitude * r))
     return _ScaledProfile(profile, r)

@@ -71,8 +71,8 @@ class VideoCheck:
     n_expected: int = 0          #: floor(t_end·fps) + 1
     n_missing: int = 0           #: frames where no marker was found
     fps: float = float("nan")    #: frame rate read from the video, frames/s
-    errors_deg: np.ndarray = field(default=None, repr=False)  #: per frame, measured − θ
-    measured_rad: np.ndarray = field(default=None, repr=False)  #: unwrapped measured θ
+    errors_deg: np.ndarray | None = field(default=None, repr=False)  #: per frame, measured − θ
+    measured_rad: np.ndarray | None = field(default=None, repr=False)  #: unwrapped measured θ
 
     def summary(self) -> str:
         """One line: verdict, max / RMS error, worst frame, and any caveat."""

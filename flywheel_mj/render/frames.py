@@ -12,7 +12,7 @@ r·θ of a never-ending strap, 13.4 m by the end of the seed workout, would leav
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterator
+from typing import Callable, Generator
 
 import numpy as np
 
@@ -115,6 +115,7 @@ class Poser:
             self.hinge = int(model.joint(HINGE).qposadr[0])
         except KeyError:
             raise ParameterError(f"the model has no hinge joint named {HINGE!r}") from None
+        self.slide: int | None
         try:
             self.slide = int(model.joint(HANDLE_SLIDE).qposadr[0])
         except KeyError:
@@ -167,7 +168,7 @@ def model_for(traj, model):
 
 def iter_frames(traj, *, camera: str | None = "front", width: int = 640, height: int = 480,
                 fps: float = 30, model=None, progress: Progress | None = None
-                ) -> Iterator[np.ndarray]:
+                ) -> Generator[np.ndarray, None, None]:
     """Frames of `traj` one at a time: (height, width, 3) uint8 arrays, RGB.
 
     All arguments are validated before this returns (not at the first frame).

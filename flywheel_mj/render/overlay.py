@@ -84,7 +84,7 @@ class Overlay:
         n_lines = len(self._lines(0, probe=True))
         self.text_box = (pad, pad, int(pad + 2 * inset + widest),
                          int(pad + 2 * inset + n_lines * self.line))
-        self.plot_box = None
+        self.plot_box: tuple[int, int, int, int] | None = None
         if curves and self.width >= 160 and self.height >= 120:
             self._prepare_curves(traj, pad)
 
@@ -157,6 +157,7 @@ class Overlay:
 
     def _draw_curves(self, draw, k: int, ox: int, oy: int) -> None:
         """The ω(t), P(t) panel, drawn on its own crop (origin ox, oy in the frame)."""
+        assert self.plot_box is not None, "drawn only where there is a plot panel"
         t = float(self.times[k])
         x0, y0, x1 = 0, 0, self.plot_box[2] - ox
         w, _, _ = self.sym

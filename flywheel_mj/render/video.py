@@ -289,6 +289,7 @@ def iter_video(path, info: VideoInfo | None = None):
            "-fps_mode", "passthrough", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
     frame_bytes = info.width * info.height * 3
     with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+        assert proc.stdout is not None and proc.stderr is not None   # both are pipes
         try:
             while True:
                 data = proc.stdout.read(frame_bytes)
