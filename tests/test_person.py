@@ -156,3 +156,19 @@ def test_a_seeded_population_of_people_is_reproducible(tmp_path):
     assert runs[0] == runs[1] and runs[0] != runs[2]
     header = runs[0].splitlines()[0].split(",")
     assert {"f_max", "v_max", "brake_onset", "fatigue_per_rep", "ecc_con_ratio", "work_per_rep"} <= set(header)
+
+
+def test_a_sweep_of_people_over_inertia(tmp_path):
+    """`study sweep` with drive = person has the per-person columns, and along inertia the
+    work per rep rises and the peak handle speed falls (the literature's direction)."""
+    from flywheel_mj.studies.sweep import run_sweep, trends
+    cfg = tmp_path / "squat.toml"
+    cfg.write_text(
+        '[device]\nmode = "strap"\ninertia = 0.05\npulley_radius = 0.015\nstrap_length = 0.5\n'
+        'handle_mass = 40.0\ndamping = 0.0\nfriction = 0.0\nstrap_stiffness = 2e5\n'
+        'strap_damping = 8000.0\n[workout]\ndrive = "person"\nreps = 3\n[simulation]\nt_end = 5.0\n')
+    result = run_sweep(str(cfg), [], [("inertia", np.array([0.025, 0.05, 0.1]))], workers=1)
+    found = trends(result)
+    assert "ecc_con_ratio" in result.columns
+    assert found["work_per_rep"] == "rises" and found["peak_handle_speed"] == "falls"
+    assert found["ecc_con_ratio"] == "rises"

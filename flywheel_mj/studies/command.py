@@ -191,8 +191,18 @@ def run_sweep_command(args) -> int:
                                           "values": [list(map(float, v)) for v in result.axes],
                                           "config": args.config, "set": args.assignments, "trends": found})
     head = " ".join(f"{k:>12}" for k in result.keys)
-    print(f"{head} {'peak ω rad/s':>12} {'E_peak J':>9} {'work J':>9} {'rep1 P W':>9} {'rep1 P̄ W':>9}")
     col = {n: j for j, n in enumerate(result.columns)}
+    if "ecc_con_ratio" in col:  # people
+        shown = ("work_per_rep", "ecc_work_per_rep", "ecc_con_ratio", "con_peak_power", "peak_handle_speed")
+        print(f"{head} " + " ".join(f"{n:>17}" for n in shown))
+        for values, row in zip(result.grid, result.rows):
+            print(" ".join(f"{v:>12.5g}" for v in values) + " " + " ".join(f"{row[col[n]]:>17.4g}" for n in shown))
+        for name in shown:
+            if name in found:
+                print(f"trend along {result.keys[0]}: {name} {found[name]}")
+        print(f"{len(result.rows)} runs in {elapsed:.1f} s; wrote {out}/sweep.csv, sweep.png, sweep.json")
+        return 0
+    print(f"{head} {'peak ω rad/s':>12} {'E_peak J':>9} {'work J':>9} {'rep1 P W':>9} {'rep1 P̄ W':>9}")
     for values, row in zip(result.grid, result.rows):
         print(" ".join(f"{v:>12.5g}" for v in values) + f" {row[col['peak_omega']]:>12.4f} "
               f"{row[col['peak_energy']]:>9.3f} {row[col['work']]:>9.3f} {row[col['rep1_peak_power']]:>9.3f} "

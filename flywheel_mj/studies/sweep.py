@@ -22,7 +22,8 @@ from .ranges import parse_range
 #: Workout keys a sweep may vary (numbers); reps and noise_seed take integers.
 WORKOUT_NUMERIC = ("amplitude", "rep_duration", "rest", "reps", "rise", "fall", "fatigue_per_rep",
                    "fatigue_rate", "recovery_rate", "brake_amplitude", "brake_duration", "noise_std",
-                   "noise_lf_std", "noise_bandwidth", "noise_seed", "omega_max")
+                   "noise_lf_std", "noise_bandwidth", "noise_seed", "omega_max",
+                   "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin")
 INTEGER_KEYS = ("reps", "noise_seed")
 SWEEPABLE = tuple(k for k in DEVICE_KEYS if k in field_specs(Device)) + WORKOUT_NUMERIC
 
@@ -80,16 +81,22 @@ def grid_configs(config_path, assignments, axes: list[tuple[str, np.ndarray]]):
 
 
 def run_point(config) -> tuple[np.ndarray, int]:
-    """One grid point in MuJoCo: (metric row over its reps, number of reps)."""
+    """One grid point in MuJoCo: (metric row over its reps, number of reps); for a person
+    (drive = person) the row is `population.PERSON_COLUMNS` (reps: -1)."""
     from ..driver import simulate
     from ..metrics import session_metrics
 
-    session = session_metrics(simulate(config.device, config.profile, config.sim))
+    traj = simulate(config.device, config.profile, config.sim)
+    if "person" in traj.meta:
+        from .population import person_row
+        return person_row(traj), -1
+    session = session_metrics(traj)
     return metric_row(session, config.device.inertia, len(session.reps)), len(session.reps)
 
 
 def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, progress=None) -> SweepResult:
-    """The grid of `axes` ([(key, values)], one or two) around the config; see the module doc."""
+    """The grid of `axes` ([(key, values)], one or two) around the config; see the module doc.
+    A sweep of people (drive = person) has the per-person columns of `population`."""
     points = grid_configs(config_path, assignments, axes)
     rows, counts = [], []
     for i, (row, reps) in enumerate(ordered_map(run_point, [c for _, c in points], workers=workers,
@@ -98,6 +105,11 @@ def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, p
         counts.append(reps)
         if progress is not None:
             progress(i + 1, len(points))
+    if min(counts) < 0:  # people
+        from .population import PERSON_COLUMNS
+        return SweepResult(tuple(k for k, _ in axes), tuple(v for _, v in axes),
+                           np.array([v for v, _ in points], dtype=float), PERSON_COLUMNS,
+                           np.array(rows), np.array([c.device.inertia for _, c in points]))
     reps = max(counts)
     width = len(SESSION_METRICS) + reps * len(REP_METRICS)
     table = np.full((len(rows), width), np.nan)
@@ -148,6 +160,8 @@ def sweep_figure(result: SweepResult, path) -> None:
     import matplotlib.pyplot as plt
 
     cols = {n: j for j, n in enumerate(result.columns)}
+    if "ecc_con_ratio" in cols:
+        return _person_sweep_figure(result, path)
     reps = (len(result.columns) - len(SESSION_METRICS)) // len(REP_METRICS)
     fig, axs = plt.subplots(3, 2, figsize=(11, 10), sharex=True, constrained_layout=True)
     x_all = result.grid[:, 0]
@@ -183,3 +197,24 @@ def sweep_figure(result: SweepResult, path) -> None:
     fig.suptitle(f"sweep over {' × '.join(result.keys)}")
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _person_sweep_figure(result: SweepResult, path) -> None:
+    """A sweep of people: each per-person column against the first swept key."""
+    from matplotlib.figure import Figure
+    names = [n for n in result.columns if n != "reps_completed"]
+    fig = Figure(figsize=(12, 8), layout="constrained")
+    axs = fig.subplots(3, 3, sharex=True)
+    x_all = result.grid[:, 0]
+    groups = [(None, np.ones(len(x_all), bool))] if len(result.keys) == 1 else [
+        (v, result.grid[:, 1] == v) for v in result.axes[1]]
+    for ax, name in zip(axs.flat, names):
+        for value, sel in groups:
+            ax.plot(x_all[sel], result.rows[sel, result.columns.index(name)], "o-", ms=3,
+                    label=None if value is None else f"{result.keys[1]} = {value:g}")
+        ax.set_ylabel(name)
+        ax.grid(alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel(result.keys[0])
+    fig.suptitle(f"people: sweep over {' × '.join(result.keys)} (means over reps after the first)")
+    fig.savefig(path, dpi=90)
