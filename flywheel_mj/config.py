@@ -45,7 +45,7 @@ EFFORT_KEYS = ("profile_file", "fatigue_per_rep", "fatigue_rate", "recovery_rate
 #: Keys of the person (`drive = "person"`, `flywheel_mj.person.Person`), beside reps, rest
 #: and fatigue_per_rep.
 PERSON_KEYS = ("f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor",
-               "stop_margin")
+               "stop_margin", "strength_curve")
 WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS, *PERSON_KEYS)
 DRIVES = ("open", "force_velocity", "person")
 TABLES = {"device": DEVICE_KEYS, "workout": WORKOUT_KEYS, "simulation": SIMULATION_KEYS}

@@ -30,7 +30,7 @@ from .params import USER_FORCE_RANGE, ParameterError, check_number
 #: models/flywheel.xml; a test pins it), and their order (plugin/input.c, P_*).
 PERSON_USERDATA = 10
 SLOTS = ("f_max", "v_max", "hill", "onset", "eccentric", "m_eff", "x_stop", "rest", "reps",
-         "fatigue", "length", "start")
+         "fatigue", "length", "start", "shape")
 #: The phases in the plugin state (plugin/input.c, PH_*).
 REST, CONCENTRIC, RELEASE, BRAKE, DONE = range(5)
 PHASE_NAMES = ("rest", "concentric", "release", "brake", "done")
@@ -52,6 +52,9 @@ class Person:
     rest: float = 0.0              #: s, at rest between reps
     fatigue_per_rep: float = 0.0   #: fraction of f_max lost per completed rep
     start: float = 0.0             #: s, when the first rep begins
+    #: c of the strength curve over the range, force × max(0, 1 + c·(2x/L − 1)): 0 flat,
+    #: > 0 stronger towards full extension (as in a squat), < 0 stronger at the start
+    strength_curve: float = 0.0
 
     def __post_init__(self):
         lo, hi = 0.0, USER_FORCE_RANGE[1]
@@ -65,6 +68,7 @@ class Person:
             "rest": dict(low=0.0, high=1e4, unit="s"),
             "fatigue_per_rep": dict(low=0.0, high=1.0),
             "start": dict(low=0.0, high=1e5, unit="s"),
+            "strength_curve": dict(low=-1.0, high=1.0),
         }
         for name, kw in checks.items():
             object.__setattr__(self, name, check_number(name, getattr(self, name), **kw))
@@ -92,7 +96,8 @@ class Person:
         values = dict(f_max=self.f_max, v_max=self.v_max, hill=self.hill_curvature,
                       onset=self.brake_onset, eccentric=self.eccentric_factor, m_eff=m_eff,
                       x_stop=self.stop_margin, rest=self.rest, reps=float(self.reps),
-                      fatigue=self.fatigue_per_rep, length=device.strap_length, start=self.start)
+                      fatigue=self.fatigue_per_rep, length=device.strap_length, start=self.start,
+                      shape=self.strength_curve)
         return np.array([values[name] for name in SLOTS])
 
     def replace(self, **changes) -> "Person":

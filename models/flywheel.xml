@@ -44,11 +44,11 @@
        stage (hold = 0) or held from the step's start (hold = 1). All zero (nothing written):
        ctrl held over the step, as for a motor. Slots 8, 9: the strap's branch locks (tension
        law, side; models/README.md), written only by a driver that locates the strap's
-       kinks in time; 0: the law as stated. Slots 10..21: a person pulling the handle
+       kinks in time; 0: the law as stated. Slots 10..22: a person pulling the handle
        (user_force), all zero: none (f_max, v_max, Hill curvature, brake onset, eccentric
        factor, effective mass, stop position, rest, reps, fatigue per rep, range of motion,
-       first start; SI units; plugin/input.c and models/README.md). -->
-  <size nuserdata="22"/>
+       first start, strength curve; SI units; plugin/input.c and models/README.md). -->
+  <size nuserdata="23"/>
 
   <!-- RK4 at 1 ms is the default; the driver sets integrator and timestep per run.
        Autoreset is disabled so that a diverging run leaves NaN behind instead of

@@ -29,8 +29,10 @@
 // velocity (the handle's position and speed, m and m/s, gear 1) and g = (1 − fatigue)^rep:
 //
 //   concentric   F = g·f_max·fv(v)·shape(x): fv = max(0, 1 − v/v_max), or Hill's hyperbola
-//                (1 − v/v_max)/(1 + v/(k·v_max)) with curvature k > 0; until the strap
-//                turns the handle back (v < 0 after x passed half the range);
+//                (1 − v/v_max)/(1 + v/(k·v_max)) with curvature k > 0, and the strength
+//                curve shape = max(0, 1 + c·(2x/L − 1)) (c = 0: flat; c > 0: stronger
+//                towards full extension); until the strap turns the handle back (v < 0
+//                after x passed half the range);
 //   release      F = 0: the user lets the rewinding strap draw the handle in, until x falls
 //                to onset·L;
 //   brake        F = min(g·ecc·f_max, m_eff·v²/(2·(x − x_stop))): the constant deceleration
@@ -61,7 +63,7 @@ static const char* input_attributes[] = {"userdata", "person"};
 // The person's userdata slots, from the "person" address.
 enum {
   P_FMAX, P_VMAX, P_HILL, P_ONSET, P_ECC, P_MEFF, P_XSTOP, P_REST, P_REPS, P_FATIGUE,
-  P_LENGTH, P_START, PERSON_NSLOT
+  P_LENGTH, P_START, P_SHAPE, PERSON_NSLOT
 };
 // The person's phases.
 enum { PH_REST = 0, PH_CON = 1, PH_RELEASE = 2, PH_BRAKE = 3, PH_DONE = 4 };
@@ -201,7 +203,8 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
       if (p[P_HILL] > 0.0) fv /= 1.0 + v / (p[P_HILL] * p[P_VMAX]);
       fv = fv > 0.0 ? fv : 0.0;
     }
-    return g * fv;
+    mjtNum shape = 1.0 + p[P_SHAPE] * (2.0 * x / p[P_LENGTH] - 1.0);  // strength over the range
+    return g * fv * (shape > 0.0 ? shape : 0.0);
   }
   if (phase == PH_BRAKE && v < 0.0) {
     mjtNum gap = x - p[P_XSTOP], floor_gap = 1e-3 * p[P_LENGTH];

@@ -172,3 +172,17 @@ def test_a_sweep_of_people_over_inertia(tmp_path):
     assert "ecc_con_ratio" in result.columns
     assert found["work_per_rep"] == "rises" and found["peak_handle_speed"] == "falls"
     assert found["ecc_con_ratio"] == "rises"
+
+
+@pytest.mark.parametrize("curve", [0.0, 0.4, -0.3])
+def test_the_strength_curve_shapes_the_force_over_the_range(curve):
+    """At rest at the start (x = 0, v = 0) the person pulls f_max·(1 − c); at a given speed
+    the force scales with 1 + c·(2x/L − 1) along the range."""
+    person = Person(reps=1, strength_curve=curve)
+    traj = simulate(SQUAT, person, Simulation(t_end=3.0))
+    assert traj.force_user[0] == pytest.approx(person.f_max * (1.0 - curve), rel=1e-12)
+    a, b, _ = traj.meta["rep_spans"][0]
+    k = a + (b - a) // 2
+    fv = 1.0 - traj.v[k] / person.v_max
+    shape = 1.0 + curve * (2.0 * traj.x[k] / SQUAT.strap_length - 1.0)
+    assert traj.force_user[k] == pytest.approx(person.f_max * fv * shape, rel=1e-12)

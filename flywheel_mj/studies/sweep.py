@@ -23,7 +23,7 @@ from .ranges import parse_range
 WORKOUT_NUMERIC = ("amplitude", "rep_duration", "rest", "reps", "rise", "fall", "fatigue_per_rep",
                    "fatigue_rate", "recovery_rate", "brake_amplitude", "brake_duration", "noise_std",
                    "noise_lf_std", "noise_bandwidth", "noise_seed", "omega_max",
-                   "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin")
+                   "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin", "strength_curve")
 INTEGER_KEYS = ("reps", "noise_seed")
 SWEEPABLE = tuple(k for k in DEVICE_KEYS if k in field_specs(Device)) + WORKOUT_NUMERIC
 
