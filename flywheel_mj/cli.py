@@ -146,8 +146,8 @@ def _warn_reps_outside(config) -> None:
     from .errors import warn
     from .person import Person
     if isinstance(config.profile, Person):
-        return  # reps counted from the run: `_warn_reps_incomplete`
-    windows = getattr(config.profile, "windows", lambda: ())()
+        return  # the person's reps are counted from the run (warned after it)
+    windows: list = list(getattr(config.profile, "windows", lambda: ())())
     t_end = config.sim.t_end
     if not len(windows):
         warn("the workout has no reps (rep_starts = [] or reps = 0): the user does nothing")

@@ -93,6 +93,7 @@ def build_profile(workout: dict, *, unit: str = "N m"):
     w = dict(workout)
     kind = w.pop("profile", "sine")
     extra = {k: w.pop(k) for k in EFFORT_KEYS if k in w}
+    prof: Any  # a PulseTrain or a table, then each layer wraps the previous one
     if kind == "csv":
         if "profile_file" not in extra:
             raise ParameterError("profile = csv needs profile_file = PATH (a CSV of time, value)")

@@ -27,6 +27,7 @@ import dataclasses
 import math
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -37,7 +38,7 @@ from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP, STRAP_LEVER_ARM, ST
                     USER_TORQUE, compile_model)
 from .params import Device, ParameterError, Simulation, check_input_range
 from .errors import SimulationDiverged
-from .profiles import PulseTrain, seed_workout
+from .profiles import seed_workout
 from .trajectory import StrapTrajectory, Trajectory
 
 INTEGRATOR_ENUM = {
@@ -404,7 +405,7 @@ def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:
                                                   k * sim.dt))
 
 
-def simulate(device: Device = Device(), profile: PulseTrain | None = None,
+def simulate(device: Device = Device(), profile: Any = None,
              sim: Simulation = Simulation(), *, fast: bool = True,
              model: mujoco.MjModel | None = None, progress=None) -> Trajectory:
     """Simulate `profile` (default: the seed workout) on `device` in MuJoCo.
@@ -413,7 +414,8 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
       device: the device's parameters (SI); ``device.mode`` selects rigid or strap.
       profile: the user input u(t), callable on arrays: torque on the axle in N m (rigid
         mode) or force on the handle in N (strap mode); or a force-velocity drive
-        (`flywheel_mj.effort.ForceVelocity`, rigid mode).
+        (`flywheel_mj.effort.ForceVelocity`, rigid mode); or a person
+        (`flywheel_mj.person.Person`, strap mode).
       sim: dt, duration, integrator, input mode and the wheel's initial state
         (``sim.omega0`` rad/s, ``sim.theta0`` rad).
       fast: run `mujoco.rollout` (default) rather than the plain `mj_step` loop; both
@@ -448,8 +450,8 @@ def simulate(device: Device = Device(), profile: PulseTrain | None = None,
         starts, stages = np.zeros(sim.n_steps), None
     else:
         starts, stages = step_inputs(drive.base if drive else profile, sim)
-    check_input_range(starts if stages is None else stages, *model.actuator_ctrlrange[actuator],
-                      "N" if strap_mode else "N m")
+    low, high = (float(v) for v in model.actuator_ctrlrange[actuator])
+    check_input_range(starts if stages is None else stages, low, high, "N" if strap_mode else "N m")
     controls = control_matrix(model, actuator, starts, stages, sim,
                               omega_max=drive.omega_max if drive else 0.0, layout=lay)
     if person is not None:

@@ -168,7 +168,8 @@ class EventStepper:
         t_start = data.time
         data.qacc_warmstart[:] = 0.0  # the same start for the plain loop and the rollout path
         held_torque = self._held_torque(data, k)
-        offset, records = 0.0, []
+        offset = 0.0
+        records: list[tuple] = []
         for _ in range(MAX_EVENTS_PER_STEP + 1):
             span = h - offset
             a = self._forward_sample(data, k, offset, held_torque)
@@ -355,6 +356,7 @@ class EventStepper:
         """u at the sub-step's start, middle and end (the grid step's own values where they
         coincide: its start, and its end as a left limit)."""
         t0 = k * self.h + offset
+        assert self.profile is not None and self.stages is not None  # stage input only
         if length is None:
             return [float(np.asarray(self.profile(np.array([t0])))[0])]
         u = np.asarray(self.profile(np.array([t0, t0 + 0.5 * length, t0 + length])), dtype=float)

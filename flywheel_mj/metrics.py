@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .trajectory import Trajectory
+from .trajectory import StrapTrajectory, Trajectory
 
 
 @dataclass(frozen=True)
@@ -146,12 +146,14 @@ def rep_metrics(traj: Trajectory) -> tuple[RepMetrics, ...]:
         kp = int(np.argmax(p))
         energy = float(work[k1] - work[k0])
         span = t[k1] - t[k0]
-        phases = _strap_phases(traj, k0, k1) if hasattr(traj, "force_user") else None
+        strap = isinstance(traj, StrapTrajectory)
+        phases = _strap_phases(traj, k0, k1) if strap else None
         out.append(RepMetrics(
             rep=i + 1, start=float(start), end=float(end), peak_power=float(p[kp]),
             mean_power=energy / span if span > 0 else 0.0, energy=energy,
             peak_omega=float(np.max(np.abs(traj.omega[sl]))),
-            impulse=_trapz(traj.force_user[sl] if phases else traj.tau_user[sl], t[sl]),
+            impulse=_trapz(traj.force_user[sl] if isinstance(traj, StrapTrajectory)
+                           else traj.tau_user[sl], t[sl]),
             time_of_peak_power=float(t[k0 + kp]), phases=phases,
             person=person_rep(traj, *spans[i]) if spans else None))
     return tuple(out)
@@ -239,6 +241,7 @@ def _person_table(metrics: SessionMetrics) -> str:
     lines = [head]
     for r in metrics.reps:
         p = r.person
+        assert p is not None  # a person's run: every rep has its person metrics
         lines.append(f"{r.rep:>3} {r.start:>8.3f} {p.rep_duration:>6.3f} {p.con_mean_power:>8.1f} "
                      f"{p.con_peak_power:>8.1f} {p.ecc_mean_power:>8.1f} {p.ecc_peak_power:>8.1f} "
                      f"{p.ecc_con_ratio:>7.2f} {p.con_peak_force:>8.1f} {p.ecc_peak_force:>8.1f} "

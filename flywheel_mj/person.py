@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +59,7 @@ class Person:
 
     def __post_init__(self):
         lo, hi = 0.0, USER_FORCE_RANGE[1]
-        checks = {
+        checks: dict[str, dict[str, Any]] = {
             "f_max": dict(low=lo, high=hi, low_open=True, unit="N"),
             "v_max": dict(low=0.0, high=100.0, low_open=True, unit="m/s"),
             "hill_curvature": dict(low=0.0, high=10.0),

@@ -28,7 +28,11 @@ class Pulse:
     """One repetition: ``value(u)`` for local time u in s, zero outside [0, duration)."""
 
     amplitude: float
-    duration: float
+
+    @property
+    def duration(self) -> float:
+        """Length of the pulse, s (a field of the sine and constant pulses)."""
+        raise NotImplementedError
 
     def value(self, u: np.ndarray) -> np.ndarray:
         raise NotImplementedError
@@ -173,7 +177,7 @@ def seed_workout() -> PulseTrain:
     return PulseTrain(SinePulse(SEED_TORQUE, 2.0), (0.0, 2.5, 5.0))
 
 
-def make_profile(kind: str = "sine", *, amplitude: float = 1.8, rep_duration: float = 2.0,
+def make_profile(kind: str = "sine", *, amplitude: float = SEED_TORQUE, rep_duration: float = 2.0,
                  rep_starts: Sequence[float] | None = None, reps: int | None = None,
                  rest: float | None = None, rise: float | None = None,
                  fall: float | None = None) -> PulseTrain:

@@ -190,6 +190,10 @@ UNITS = {"t": "s", "theta": "rad", "omega": "rad/s", "tau_user": "N m", "tau_app
          "tau_viscous": "N m", "tau_drag": "N m", "tau_coulomb": "N m", "tau_net": "N m", "L": "kg m^2/s", "K": "J", "P": "W", "work": "J", "dissipated": "J"}
 
 
+def _no_samples() -> np.ndarray:
+    return np.empty(0)
+
+
 @dataclass(frozen=True, eq=False)
 class StrapTrajectory(Trajectory):
     """A strap-mode run: the user pulls the handle, the strap turns the wheel.
@@ -215,15 +219,16 @@ class StrapTrajectory(Trajectory):
     the stage-weighted values the plugins recorded while the integrator applied them.
     """
 
-    x: np.ndarray = None            #: handle position, m
-    v: np.ndarray = None            #: handle velocity, m/s
-    force_user: np.ndarray = None   #: user force on the handle at the samples, N
-    force_step: np.ndarray = None   #: (N,) user force applied over each step, N
-    tension_step: np.ndarray = None  #: (N,) strap tension applied over each step, N
-    stretch: np.ndarray = None      #: strap stretch s, m
-    stretch_rate: np.ndarray = None  #: ṡ, m/s
-    tension: np.ndarray = None      #: strap tension T at the samples, N
-    paid_out: np.ndarray = None     #: paid-out strap length p(θ), m
+    # (defaults only because the base class has defaulted fields; `simulate` gives them all)
+    x: np.ndarray = field(default_factory=_no_samples)            #: handle position, m
+    v: np.ndarray = field(default_factory=_no_samples)            #: handle velocity, m/s
+    force_user: np.ndarray = field(default_factory=_no_samples)   #: user force at the samples, N
+    force_step: np.ndarray = field(default_factory=_no_samples)   #: (N,) user force over each step, N
+    tension_step: np.ndarray = field(default_factory=_no_samples)  #: (N,) tension over each step, N
+    stretch: np.ndarray = field(default_factory=_no_samples)      #: strap stretch s, m
+    stretch_rate: np.ndarray = field(default_factory=_no_samples)  #: ṡ, m/s
+    tension: np.ndarray = field(default_factory=_no_samples)      #: strap tension T at the samples, N
+    paid_out: np.ndarray = field(default_factory=_no_samples)     #: paid-out strap length p(θ), m
 
     @property
     def v_mid(self) -> np.ndarray:

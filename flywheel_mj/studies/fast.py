@@ -158,6 +158,7 @@ class InputBatch:
 
     def _fatigue(self, t: np.ndarray) -> np.ndarray:
         """f(t) of `FatigueState`, per user: (len(t), n)."""
+        assert self.fatigue is not None
         rate, rec = self.fatigue
         tt = t[:, None]
         f = np.zeros((t.size, self.n))
@@ -175,6 +176,7 @@ class InputBatch:
 
     def _noise(self, t: np.ndarray) -> np.ndarray:
         """`Noisy.noise` per user: linear interpolation of the white draws + the cosines."""
+        assert self.noise is not None
         white, low, draws, rate, freqs, phases = self.noise
         grid = np.arange(draws.shape[0]) / rate
         j = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
@@ -219,11 +221,13 @@ def _pulse_value(kind: str, p: dict, u: np.ndarray) -> np.ndarray:
 
 def _unwrap(profile) -> dict:
     """The layers of one `build_profile` result, outermost first."""
-    layers = {}
-    for key, cls in (("drive", ForceVelocity), ("noise", Noisy), ("brake", WithBraking),
-                     ("fatigue", FatigueState)):
+    layers: dict = {}
+    if isinstance(profile, ForceVelocity):
+        layers["drive"] = profile.omega_max
+        profile = profile.base
+    for key, cls in (("noise", Noisy), ("brake", WithBraking), ("fatigue", FatigueState)):
         if isinstance(profile, cls):
-            layers[key] = profile.omega_max if key == "drive" else profile
+            layers[key] = profile
             profile = profile.base
     if not isinstance(profile, (PulseTrain, Tabulated)):
         raise ParameterError(f"population: unsupported profile {type(profile).__name__}")

@@ -48,7 +48,7 @@ def ordered_map(fn: Callable, tasks: Iterable, *, workers: int | None = None,
 
 
 def _windowed(submit, fn, tasks, window, result) -> Iterator:
-    pending = deque()
+    pending: deque = deque()
     for task in tasks:
         pending.append(submit(fn, task))
         if len(pending) >= window:
@@ -91,7 +91,7 @@ class Summary:
         m = len(self.columns)
         self.count, self.mean, self.m2 = np.zeros(m), np.zeros(m), np.zeros(m)
         self.min, self.max = np.full(m, np.inf), np.full(m, -np.inf)
-        self.buckets = [dict() for _ in range(m)]
+        self.buckets: list[dict] = [dict() for _ in range(m)]
 
     def add(self, rows: np.ndarray) -> None:
         for j in range(len(self.columns)):

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import build_profile
+from ..config import RunConfig, build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
 from ..params import ParameterError, check_input_range, check_number
 from ..profiles import SEED_TORQUE
@@ -250,7 +250,7 @@ def run_bank(batch, device, sim, metrics) -> None:
     for ka in range(0, n, BLOCK):
         kb = min(ka + BLOCK, n)
         u = batch(np.arange(ka, kb + 1) * h)
-        check_input_range(u, *model.actuator_ctrlrange[0], "N m")
+        check_input_range(u, float(model.actuator_ctrlrange[0, 0]), float(model.actuator_ctrlrange[0, 1]), "N m")
         omega, tau = np.empty_like(u), np.empty_like(u)
         omega[0] = w
         with captured_warnings():
@@ -273,7 +273,7 @@ def run_bank(batch, device, sim, metrics) -> None:
 class ChunkTask:
     """Users start .. stop − 1 of the population, for one worker."""
 
-    config: object   #: RunConfig (rigid mode, held input)
+    config: RunConfig   #: rigid mode, held input (or people: strap mode)
     spec: PopulationSpec
     start: int
     stop: int
@@ -373,7 +373,7 @@ def _relative(a: np.ndarray, b: np.ndarray) -> float:
 @dataclass
 class PopulationResult:
     n: int
-    config: object         #: the RunConfig the users ran with (held input)
+    config: RunConfig      #: the RunConfig the users ran with (held input)
     columns: tuple         #: metric columns
     summary: Summary
     check: dict
@@ -410,6 +410,7 @@ def run_population(config, spec: PopulationSpec, *, mujoco: bool = False, worker
             on_rows(task.start, values, rows, columns)
         if progress is not None:
             progress(task.stop, spec.n)
+    assert summary is not None  # n ≥ 1: at least one task ran
     if people:  # every person ran in MuJoCo's simulate: nothing to cross-check
         check = {"users": [], "passed": True, "integrator": config.sim.integrator,
                  "max_omega_difference": 0.0, "max_run_metric_difference": 0.0,

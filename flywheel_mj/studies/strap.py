@@ -22,6 +22,7 @@ from ..driver import SimulationDiverged, simulate
 from ..metrics import session_metrics
 from ..params import Device, Simulation
 from ..profiles import ConstantPulse, PulseTrain
+from ..trajectory import StrapTrajectory
 
 #: Relative change between dt and dt/2, of each of peak |ω|, final ω, the user's work and
 #: the strap's dissipation, below which a run counts as converged. (The sampled peak
@@ -106,6 +107,7 @@ def pluck_frequency(device: Device, force: float, *, periods: float = 8.0) -> fl
                           strap_length=1e3)  # no turnaround during the pluck
     traj = simulate(free, PulseTrain(ConstantPulse(force, 2 * n * dt), (0.0,)),
                     Simulation(dt=dt, t_end=n * dt, integrator="rk4"))
+    assert isinstance(traj, StrapTrajectory)
     return ringing_frequency(traj.t, traj.tension)
 
 
