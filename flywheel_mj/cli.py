@@ -51,7 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = sub.add_parser("render", help="simulate, then write a clip of it (MP4 or GIF)")
     _add_run_options(render)
-    render.add_argument("--camera", default="front", help="a named camera (front, perspective, top) or free")
+    render.add_argument("--camera", default=None,
+                        help="a named camera (front, perspective, top; body with --body) or free "
+                             "(default front, or body with --body)")
+    render.add_argument("--body", choices=("none", "row", "squat"), default="none",
+                        help="a person on the device, posed from the run (render only; default none)")
     render.add_argument("--width", type=int, default=640, help="frame width, pixels (default 640)")
     render.add_argument("--height", type=int, default=480, help="frame height, pixels (default 480)")
     render.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
@@ -175,10 +179,13 @@ def _check_reference(traj, agree):
 
 
 def _video_options(args) -> dict:
+    if args.camera is None:
+        args.camera = "front" if args.body == "none" else "body"
     if args.check and args.camera != "front":
         raise ParameterError("--check reads the wheel angle in the front camera's view: use --camera front")
     return {"fmt": args.format, "camera": None if args.camera == "free" else args.camera,
-            "width": args.width, "height": args.height, "fps": args.fps}
+            "width": args.width, "height": args.height, "fps": args.fps,
+            **({"body": args.body} if args.body != "none" else {})}
 
 
 class Terminated(BaseException):
@@ -271,7 +278,7 @@ def _main(argv: list[str] | None) -> int:
                 from .outputs import check_writable_file
                 check_writable_file(args.json, "--json")  # before the minutes of the run
             from .progress import on_terminal
-            report = run_validation(quick=args.quick, progress=(
+            report = run_validation(quick=args.quick, workers=None, progress=(
                 (lambda s: print(s, file=sys.stderr)) if on_terminal() else None))
             echo(report.table())
             if args.json:

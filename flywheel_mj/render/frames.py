@@ -167,8 +167,8 @@ def model_for(traj, model):
 
 
 def iter_frames(traj, *, camera: str | None = "front", width: int = 640, height: int = 480,
-                fps: float = 30, model=None, progress: Progress | None = None
-                ) -> Generator[np.ndarray, None, None]:
+                fps: float = 30, model=None, progress: Progress | None = None,
+                body: str | None = None) -> Generator[np.ndarray, None, None]:
     """Frames of `traj` one at a time: (height, width, 3) uint8 arrays, RGB.
 
     All arguments are validated before this returns (not at the first frame).
@@ -179,6 +179,11 @@ def iter_frames(traj, *, camera: str | None = "front", width: int = 640, height:
       ParameterError: unknown camera, size beyond the offscreen buffer, fps ≤ 0.
       RenderUnavailable: no OpenGL backend works.
     """
+    exercise = None
+    if body not in (None, "none"):  # a person on the device (flywheel_mj.body; render only)
+        from ..body.render import body_model, exercise_for
+        exercise = exercise_for(traj, str(body))
+        model = body_model(exercise) if model is None else model
     model = model_for(traj, model)
     cam = camera_argument(model, camera)
     width, height = check_size(model, width, height)
@@ -187,7 +192,11 @@ def iter_frames(traj, *, camera: str | None = "front", width: int = 640, height:
     xs = handle_positions(traj, times)
     from .gl import require_backend
     require_backend()
-    poser = Poser(model, traj)
+    if exercise is not None:
+        from ..body.render import make_poser
+        poser = make_poser(model, traj, exercise)
+    else:
+        poser = Poser(model, traj)
     return _generate(poser, cam, width, height, thetas, xs, progress)
 
 
@@ -215,7 +224,8 @@ def _generate(poser, cam, width, height, thetas, xs, progress):
 
 
 def render_frames(traj, *, camera: str | None = "front", width: int = 640, height: int = 480,
-                  fps: float = 30, model=None, progress: Progress | None = None) -> np.ndarray:
+                  fps: float = 30, model=None, progress: Progress | None = None,
+                  body: str | None = None) -> np.ndarray:
     """All frames of `traj` as one (n_frames, height, width, 3) uint8 array, RGB.
 
     n_frames = floor(t_end·fps) + 1; frame k shows t = k/fps s. `camera` is one of the
@@ -224,7 +234,7 @@ def render_frames(traj, *, camera: str | None = "front", width: int = 640, heigh
     8 s seed clip at 640×480, 30 fps): use `iter_frames` to stream.
     """
     frames = iter_frames(traj, camera=camera, width=width, height=height, fps=fps,
-                         model=model, progress=progress)
+                         model=model, progress=progress, body=body)
     n = len(frame_times(traj, fps))
     out = np.empty((n, height, width, 3), dtype=np.uint8)
     for k, frame in enumerate(frames):

@@ -147,7 +147,8 @@ def _temporary(path: Path, suffix: str) -> Path:
 def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "front",
                 width: int = 640, height: int = 480, fps: float = 30, overlay: bool = True,
                 curves: bool = True, progress: bool | Callable[[int, int], None] = True,
-                crf: float | None = None, preset: str = "veryfast", model=None) -> Path:
+                crf: float | None = None, preset: str = "veryfast", model=None,
+                body: str | None = None) -> Path:
     """Render `traj` and write it as a video; return the destination path.
 
     Args:
@@ -169,6 +170,8 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         marker error 0.75° against 0.64° max), which matters when the encoder shares
         2 cores with the software rasterizer.
       model: the compiled model to render (default: `compile_model(traj.device)`).
+      body: None / "none", or "row" / "squat": a person posed on the device
+        (`flywheel_mj.body`, render only; its camera is ``body``).
 
     Raises:
       ParameterError: bad format, camera, size or fps, or a missing / unwritable folder
@@ -177,6 +180,9 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
     """
     path = Path(path)
     fmt = video_format(path, fmt)
+    if body not in (None, "none") and model is None:
+        from ..body.render import body_model, exercise_for
+        model = body_model(exercise_for(traj, str(body)))
     model = model_for(traj, model)
     width, height = check_size(model, width, height)
     check_fps(fps)
@@ -189,7 +195,8 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         raise ParameterError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
     if crf is not None and not (isinstance(crf, (int, float)) and 0 <= crf <= 51):
         raise ParameterError(f"crf must be a number in [0, 51] (got {crf!r})")
-    frames = iter_frames(traj, camera=camera, width=width, height=height, fps=fps, model=model)
+    frames = iter_frames(traj, camera=camera, width=width, height=height, fps=fps, model=model,
+                         body=body)
     times = frame_times(traj, fps)
     drawer = None
     if overlay:

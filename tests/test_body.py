@@ -1,0 +1,89 @@
+"""The body on the device: IK accuracy, joint limits, inverse-dynamics statics, rendering."""
+
+import numpy as np
+import pytest
+
+from flywheel_mj.params import Device, Simulation
+from flywheel_mj.person import Person
+
+DEVICE = Device(mode="strap", inertia=0.05, pulley_radius=0.015, strap_length=0.5, handle_mass=40.0,
+                damping=0.01, friction=0.05, strap_stiffness=2e5, strap_damping=8000.0)
+
+
+@pytest.fixture(scope="module")
+def traj():
+    from flywheel_mj.driver import simulate
+    return simulate(DEVICE, Person(reps=1), Simulation(t_end=1.2))
+
+
+@pytest.mark.parametrize("name", ["squat", "row"])
+def test_pose_follows_handle_feet_fixed_limits(traj, name):
+    from flywheel_mj.body.pose import Poser
+    from flywheel_mj.body.render import exercise_for
+    ex = exercise_for(traj, name)
+    poser, m = Poser(ex), ex.model
+    xs = np.interp(np.arange(0, traj.t[-1], 1 / 30), traj.t, traj.x)
+    hinge = (m.jnt_type == 3) & (m.jnt_limited == 1)
+    lo, hi, adr = m.jnt_range[hinge, 0], m.jnt_range[hinge, 1], m.jnt_qposadr[hinge]
+    for x in xs:
+        q = poser.pose(x)
+        err = poser.errors(q, x)
+        # the IK converges to 1e-6 m; 5 mm (end effector) and 2 mm (feet) are the issue's bounds
+        assert err[:-2].max() < 5e-3 and err[-2:].max() < 2e-3, (x, err)
+        assert np.all(q[adr] >= lo - 1e-12) and np.all(q[adr] <= hi + 1e-12)
+
+
+@pytest.mark.parametrize("name", ["squat", "row"])
+def test_static_ground_reaction(traj, name):
+    """Static pose, strap force T: the root residual = weight + the strap force's parts."""
+    from flywheel_mj.body.loads import inverse
+    from flywheel_mj.body.pose import Poser
+    from flywheel_mj.body.render import exercise_for
+    ex = exercise_for(traj, name)
+    m = ex.model
+    q = Poser(ex).pose(0.2)
+    T = 1500.0
+    zero = np.zeros(m.nv)
+    _, res = inverse(ex, q, zero, zero, T)
+    weight = float(m.body_subtreemass[0]) * 9.81
+    import mujoco
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    if name == "squat":
+        u = ex.centre - d.site_xpos[m.site("harness").id]
+        u /= np.linalg.norm(u)
+    else:
+        u = np.array([-1.0, 0.0, 0.0])
+    expected = np.array([0.0, 0.0, weight]) - T * u
+    assert np.allclose(res[:3], expected, rtol=0, atol=1e-6 * np.linalg.norm(expected))
+
+
+def test_render_body_differs_and_moves(traj):
+    from flywheel_mj.render.frames import render_frames
+    from flywheel_mj.body.render import body_model, exercise_for
+    ex = exercise_for(traj, "squat")
+    model = body_model(ex)
+    # the same scene and camera without the body (its geoms made invisible), and with it posed
+    hidden = body_model(ex)
+    for g in range(hidden.ngeom):
+        if hidden.body(hidden.geom_bodyid[g]).name.startswith("body-"):
+            hidden.geom_rgba[g, 3] = 0.0
+    plain = render_frames(traj, camera="body", width=80, height=60, fps=2, model=hidden)
+    body = render_frames(traj, camera="body", width=80, height=60, fps=2, model=model, body="squat")
+    assert np.abs(body.astype(int) - plain.astype(int)).sum() > 0
+    # the body's pixels (where the two differ) move with the handle: their mean height changes
+    x = np.interp(np.arange(len(body)) / 2, traj.t, traj.x)
+    rows = []
+    for a, b in zip(body, plain):
+        mask = np.abs(a.astype(int) - b.astype(int)).sum(axis=2) > 30
+        rows.append(np.nonzero(mask)[0].min())   # the top of the head, px from the top
+    lo, hi = int(np.argmin(x)), int(np.argmax(x))
+    assert rows[hi] < rows[lo] - 2   # higher in the image when the handle is out (standing)
+
+
+def test_bad_body_one_line():
+    from flywheel_mj.body.pose import check_exercise
+    from flywheel_mj.errors import ParameterError
+    with pytest.raises(ParameterError, match="body must be one of"):
+        check_exercise("deadlift")
