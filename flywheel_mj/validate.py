@@ -418,19 +418,27 @@ class Report:
              "checks": [{**c.__dict__, "passed": c.passed} for c in r.checks]} for r in self.rows]}
 
 
+def _row_task(task) -> Row:
+    scn, integrator, input_mode, with_order, events = task
+    return run_row(scn, integrator, input_mode, with_order=with_order, events=events)
+
+
 def run_validation(*, quick: bool = False, scenarios=SCENARIOS,
-                   progress: Callable[[str], None] | None = None) -> Report:
+                   progress: Callable[[str], None] | None = None,
+                   workers: int | None = 1) -> Report:
     """Run every scenario × integrator × input mode with events located, and those with
-    events again with the fixed step; `quick` skips the order runs."""
-    rows = []
+    events again with the fixed step; `quick` skips the order runs. The rows run in
+    `workers` processes (None: one per core); the report does not depend on it."""
+    from .studies.parallel import ordered_map
     plan = [(scn, events) for scn in scenarios for events in EVENT_MODES
             if events == "locate" or not scn.smooth]
-    total = len(plan) * len(INTEGRATORS) * len(INPUT_MODES)
-    for scn, events in plan:
-        for integrator in INTEGRATORS:
-            for input_mode in INPUT_MODES:
-                rows.append(run_row(scn, integrator, input_mode, with_order=not quick, events=events))
-                if progress:
-                    progress(f"validate: {len(rows)}/{total} {scn.name}, {integrator}, {input_mode}, "
-                             f"events {events}")
+    tasks = [(scn, integrator, input_mode, not quick, events) for scn, events in plan
+             for integrator in INTEGRATORS for input_mode in INPUT_MODES]
+    rows = []
+    for task, row in zip(tasks, ordered_map(_row_task, tasks, workers=workers)):
+        rows.append(row)
+        if progress:
+            scn, integrator, input_mode, _, events = task
+            progress(f"validate: {len(rows)}/{len(tasks)} {scn.name}, {integrator}, {input_mode}, "
+                     f"events {events}")
     return Report(rows)

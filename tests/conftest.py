@@ -10,6 +10,7 @@ select_backend()
 
 @pytest.fixture(scope="session")
 def validation_report():
-    """`flywheel-mj validate`'s full report, run once per test session (about 40 s)."""
+    """`flywheel-mj validate`'s full report, run once per test session, its rows in one
+    process per core (about 30 s on 2 cores)."""
     from flywheel_mj.validate import run_validation
-    return run_validation()
+    return run_validation(workers=None)

@@ -114,7 +114,9 @@ def test_refuses_k_and_c_from_speed_alone_with_a_stiff_strap():
     # samples, and the wheel sees the ringing reduced by m r²/I = 0.016
     stiff = Device(mode="strap", strap_stiffness=1e6, strap_damping=200.0)
     assert damped_frequency(stiff) / (2 * np.pi) > 250.0
-    tr, _ = synthetic(stiff, 0.002, ("omega",), t_end=1.4, seed=3)
+    # 0.6 s of the pull (300 samples): enough to refuse, and the stiff trial straps of the
+    # search cost 3 s instead of 40 s over 1.4 s (the verdict is the same at both lengths)
+    tr, _ = synthetic(stiff, 0.002, ("omega",), t_end=0.6, seed=3)
     # started at the truth (also the cheap start: a search from the soft default strap
     # spends most of its time solving very stiff trial straps), and still refused
     # (k and c together: with c held at its true value, ω alone gives k to ±2%)
