@@ -52,10 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="simulate, then write a clip of it (MP4 or GIF)")
     _add_run_options(render)
     render.add_argument("--camera", default=None,
-                        help="a named camera (front, perspective, top; body with --body) or free "
-                             "(default front, or body with --body)")
-    render.add_argument("--body", choices=("none", "row", "squat"), default="none",
-                        help="a person on the device, posed from the run (render only; default none)")
+                        help="a named camera (front, perspective, top; body with --set body=...) "
+                             "or free (default front, or body with a body)")
     render.add_argument("--width", type=int, default=640, help="frame width, pixels (default 640)")
     render.add_argument("--height", type=int, default=480, help="frame height, pixels (default 480)")
     render.add_argument("--fps", type=float, default=30.0, help="frames per second (default 30)")
@@ -115,6 +113,9 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
             name = f"workout.{video.get('fmt', 'mp4')}"
             write_video(traj, stage / name, **video)
             written.append(name)
+            if "body" in video:
+                loads_table = _joint_loads(traj, video["body"], stage, summary)
+                written.append("joint_loads.png")
             if check:
                 result = check_video(stage / name, _check_reference(traj, agree))
                 summary["video_check"] = {
@@ -130,6 +131,9 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
         warn(f"the person completed {traj.meta['reps_completed']} of {traj.meta['person']['reps']} "
              f"reps by t_end = {config.sim.t_end:g} s: raise t_end")
     echo(rep_table(metrics))
+    if video is not None and "body" in video:
+        echo(f"joint loads of the {video['body']} (inverse dynamics of the posed body):")
+        echo(loads_table)
     if config.device.drag:
         echo(f"drag k = {config.device.drag:.6g} N m s² (drag factor k·1e6 = "
              f"{config.device.drag_factor:.4g})")
@@ -170,6 +174,20 @@ def _warn_reps_outside(config) -> None:
         warn(f"rep {inside} ({float(a):g}-{float(b):g} s) is cut at t_end = {t_end:g} s")
 
 
+def _joint_loads(traj, exercise: str, stage: Path, summary: dict) -> str:
+    """The body's per-rep joint loads: into summary.json (`joint_loads`) and a figure
+    (joint_loads.png); returns the table as text."""
+    from .body.loads import format_table, joint_loads, rep_table, save_loads_figure
+    from .body.render import exercise_for
+    ex = exercise_for(traj, exercise)
+    loads = joint_loads(traj, ex)
+    rows = rep_table(traj, loads)
+    summary["joint_loads"] = {"exercise": exercise, "reps": rows, "units": {
+        "torque": "N m", "power": "W", "grf": "N"}}
+    save_loads_figure(traj, loads, stage / "joint_loads.png", exercise)
+    return format_table(rows)
+
+
 def _check_reference(traj, agree):
     """The trajectory the video check compares with: the ODE's θ(t) at the same samples."""
     import dataclasses
@@ -178,14 +196,15 @@ def _check_reference(traj, agree):
     return dataclasses.replace(traj, theta=agree.reference.theta, omega=agree.reference.omega)
 
 
-def _video_options(args) -> dict:
+def _video_options(args, config) -> dict:
+    body = config.workout.get("body", "none")
     if args.camera is None:
-        args.camera = "front" if args.body == "none" else "body"
+        args.camera = "front" if body == "none" else "body"
     if args.check and args.camera != "front":
         raise ParameterError("--check reads the wheel angle in the front camera's view: use --camera front")
     return {"fmt": args.format, "camera": None if args.camera == "free" else args.camera,
             "width": args.width, "height": args.height, "fps": args.fps,
-            **({"body": args.body} if args.body != "none" else {})}
+            **({"body": body} if body != "none" else {})}
 
 
 class Terminated(BaseException):
@@ -255,7 +274,7 @@ def _main(argv: list[str] | None) -> int:
             config = load_config(args.config, args.assignments)
             if args.command == "simulate":
                 return _run_and_write(config, Path(args.out), echo=echo)
-            return _run_and_write(config, Path(args.out), echo=echo, video=_video_options(args),
+            return _run_and_write(config, Path(args.out), echo=echo, video=_video_options(args, config),
                                   check=args.check)
         if args.command in ("export", "view"):
             from .config import load_config

@@ -46,7 +46,9 @@ EFFORT_KEYS = ("profile_file", "fatigue_per_rep", "fatigue_rate", "recovery_rate
 #: and fatigue_per_rep.
 PERSON_KEYS = ("f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor",
                "stop_margin", "strength_curve")
-WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS, *PERSON_KEYS)
+#: The body shown doing the workout in a clip (`flywheel_mj.body`; render only).
+BODIES = ("none", "row", "squat")
+WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS, *PERSON_KEYS, "body")
 DRIVES = ("open", "force_velocity", "person")
 TABLES = {"device": DEVICE_KEYS, "workout": WORKOUT_KEYS, "simulation": SIMULATION_KEYS}
 #: Tables that belong to another command: a run that does not use them accepts and ignores
@@ -264,6 +266,11 @@ def build_config(tables: dict[str, dict[str, Any]]) -> RunConfig:
         workout["amplitude"] = SEED_TORQUE / device.pulley_radius
     workout.update(tables.get("workout", {}))
     config = RunConfig(device=device, workout=workout, sim=sim)
+    body = workout.get("body", "none")
+    if body not in BODIES:
+        raise ParameterError(f"body must be one of {', '.join(BODIES)} (got {body!r})")
+    if body != "none" and device.mode != "strap":
+        raise ParameterError(f"body = {body} follows the handle: it needs mode = strap")
     _ = config.profile  # build (and so validate) the workout now, not at run time
     return config
 

@@ -5,11 +5,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import flywheel_mj  # noqa: F401  (chooses the GL backend)
-from flywheel_mj.driver import simulate
-from flywheel_mj.params import Device, Simulation
-from flywheel_mj.person import Person
-from flywheel_mj.render import render_frames, write_video
+from flywheel_mj.render.gl import select_backend
+
+select_backend()  # before anything imports mujoco, as the command does
+
+from flywheel_mj.driver import simulate  # noqa: E402
+from flywheel_mj.params import Device, Simulation  # noqa: E402
+from flywheel_mj.person import Person  # noqa: E402
+from flywheel_mj.render import render_frames, write_video  # noqa: E402
 
 device = Device(mode="strap", inertia=0.05, pulley_radius=0.015, strap_length=0.5, handle_mass=40.0,
                 damping=0.01, friction=0.05, strap_stiffness=2e5, strap_damping=8000.0)
@@ -23,7 +26,7 @@ with tempfile.TemporaryDirectory() as tmp:
         times[body or "none"] = time.perf_counter() - t0
 print(f"device only {times['none']:.2f} s, with the body {times['squat']:.2f} s, "
       f"ratio {times['squat'] / times['none']:.2f}")
-from PIL import Image  # noqa: E402
+import mediapy  # noqa: E402
 for name, t in (("squat", 0.45), ("row", 0.45)):
     frame = render_frames(traj, camera="body", fps=1 / t, body=name)[1]
-    Image.fromarray(frame).save(Path(__file__).resolve().parent.parent / "docs" / f"body_{name}.png")
+    mediapy.write_image(Path(__file__).resolve().parent.parent / "docs" / f"body_{name}.png", frame)

@@ -87,3 +87,36 @@ def test_bad_body_one_line():
     from flywheel_mj.errors import ParameterError
     with pytest.raises(ParameterError, match="body must be one of"):
         check_exercise("deadlift")
+
+
+def test_render_with_a_body_writes_the_joint_loads(tmp_path, capsys):
+    """`render --set body=squat`: the clip, the per-rep joint loads in summary.json and the
+    printed table, and their figure; one completed rep at 5 fps, 160×120."""
+    import json
+
+    from flywheel_mj.cli import main
+    out = tmp_path / "out"
+    sets = ["mode=strap", "drive=person", "inertia=0.05", "pulley_radius=0.015", "strap_length=0.5",
+            "handle_mass=40", "strap_stiffness=2e5", "strap_damping=8000", "reps=1", "t_end=1.5",
+            "body=squat"]
+    argv = ["render", "--width", "160", "--height", "120", "--fps", "5", "--out", str(out)]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    (rep,) = summary["joint_loads"]["reps"]
+    assert rep["knee_mean_torque"] > 0 and rep["mean_grf"] > 700.0  # at least the body's weight
+    assert (out / "joint_loads.png").is_file() and "joint_loads.png" in summary["files"]
+    assert "knee peak / mean (N m)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("sets,needle", [(["body=bench"], "body must be one of none, row, squat"),
+                                         (["body=squat"], "needs mode = strap")])
+def test_bad_body_is_one_line_exit_2(tmp_path, capsys, sets, needle):
+    from flywheel_mj.cli import main
+    argv = ["render", "--out", str(tmp_path / "o")]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err and not (tmp_path / "o").exists()

@@ -126,7 +126,8 @@ def rep_table(traj, loads: dict) -> list[dict]:
             row[f"{g}_mean_torque"] = float(np.mean(np.abs(loads[g][sel])))
             row[f"{g}_peak_power"] = float(np.max(np.abs(loads[g + "_power"][sel])))
             row[f"{g}_mean_power"] = float(np.mean(loads[g + "_power"][sel]))
-        row["peak_grf"] = float(np.max(np.linalg.norm(loads["grf"][sel], axis=1)))
+        grf = np.linalg.norm(loads["grf"][sel], axis=1)
+        row["peak_grf"], row["mean_grf"] = float(np.max(grf)), float(np.mean(grf))
         rows.append(row)
     return rows
 
@@ -134,10 +135,35 @@ def rep_table(traj, loads: dict) -> list[dict]:
 def format_table(rows: list[dict]) -> str:
     """The per-rep table as Markdown."""
     head = ["rep"] + [f"{g} peak / mean (N m)" for g in GROUPS] + \
-        [f"{g} peak P (W)" for g in GROUPS] + ["peak GRF (N)"]
+        [f"{g} peak P (W)" for g in GROUPS] + ["GRF peak / mean (N)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [str(r["rep"])] + [f"{r[g + '_peak_torque']:.0f} / {r[g + '_mean_torque']:.0f}" for g in GROUPS] \
-            + [f"{r[g + '_peak_power']:.0f}" for g in GROUPS] + [f"{r['peak_grf']:.0f}"]
+            + [f"{r[g + '_peak_power']:.0f}" for g in GROUPS] + [f"{r['peak_grf']:.0f} / {r['mean_grf']:.0f}"]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def save_loads_figure(traj, loads: dict, path, exercise: str) -> None:
+    """The joint torques, the support's reaction and the strap tension against time, the
+    reps shaded."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(11, 7), layout="constrained")
+    axs = fig.subplots(2, 3, sharex=True)
+    t = loads["t"]
+    for ax, group in zip(axs.flat, GROUPS):
+        ax.plot(t, loads[group], color="navy", lw=1)
+        ax.set_ylabel(f"{group} torque (N m)")
+    axs.flat[4].plot(t, np.linalg.norm(loads["grf"], axis=1), color="darkred", lw=1)
+    axs.flat[4].set_ylabel("support reaction |F| (N)")
+    axs.flat[5].plot(traj.t, traj.tension, color="darkorange", lw=1)
+    axs.flat[5].set_ylabel("strap tension (N)")
+    for ax in axs.flat:
+        for a, _, c in traj.meta.get("rep_spans", []):
+            ax.axvspan(traj.t[a], traj.t[min(c, len(traj.t) - 1)], color="tab:blue", alpha=0.08, lw=0)
+        ax.grid(alpha=0.3)
+    for ax in axs[1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(f"joint loads of the {exercise} (inverse dynamics of the posed body; reps shaded)",
+                 fontsize=10)
+    fig.savefig(path, dpi=90)

@@ -55,8 +55,7 @@ def body_spec(exercise: Exercise):
         zp = exercise.platform_z
         world.add_geom(name="body_seat", type=_box(), pos=[c[0] + 0.1, c[1], zp / 2],
                        size=[0.25 * k, 0.22 * k, zp / 2], rgba=rubber, contype=0, conaffinity=0)
-        soles = [p for p, _ in exercise.sole_targets]
-        foot_x = min(p[0] for p in soles) - 0.06 * k
+        foot_x = _toes_x(exercise) - 0.02 * k  # the plate just ahead of the toes
         world.add_geom(name="body_footplate", type=_box(), pos=[foot_x, c[1], 0.14 * k],
                        size=[0.015, 0.2 * k, 0.14 * k], euler=[0, -0.25, 0], rgba=wood,
                        contype=0, conaffinity=0)
@@ -65,6 +64,17 @@ def body_spec(exercise: Exercise):
     eye = np.array(look) + np.array([0.0, -dist, 0.35])
     world.add_camera(name=CAMERA, pos=eye, xyaxes=[1, 0, 0, 0, 0.12, 1], fovy=45)
     return spec
+
+
+def _toes_x(exercise: Exercise) -> float:
+    """The x (m) of the toes nearest the wheel in the exercise's starting pose (the feet
+    stay there: the IK holds them)."""
+    import mujoco
+    model = exercise.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = exercise.neutral
+    mujoco.mj_kinematics(model, data)
+    return float(min(data.xpos[model.body(name).id][0] for name in ("ltoes", "rtoes")))
 
 
 def _box():
