@@ -174,6 +174,13 @@ class Exercise:
             mujoco.mj_kinematics(self.model, self.data)
             pelvis_bottom = z_extent(self.model, self.data, ("root",))[0]
             q[2] += self.platform_z - pelvis_bottom
+            # the seat as high as the legs need: the feet on the floor, not through it
+            self.data.qpos[:] = q
+            mujoco.mj_kinematics(self.model, self.data)
+            feet_bottom = z_extent(self.model, self.data, ("lfoot", "rfoot", "ltoes", "rtoes"))[0]
+            lift = max(0.0, 0.01 - feet_bottom)
+            q[2] += lift
+            self.platform_z += lift
             self.pelvis = q[:3].copy()
             frames = self._site_frames(q)
             self.sole_targets = [frames[name] for name in SOLE_SITES]
