@@ -2,7 +2,7 @@
 
 Per-rep fatigue, the fatigue state f(t), braking after each pull, seeded noise, a measured
 CSV profile and the force-velocity drive, each built from [workout] keys with
-`flywheel_mj.config.build_profile` exactly as `--set` and the TOML config build them.
+`flywheel_mj.workout.build_profile` exactly as `--set` and the TOML config build them.
 
     python scripts/plot_profiles.py [OUT.png]     # default docs/profiles.png (< 300 kB)
 """
@@ -20,7 +20,7 @@ matplotlib.rcParams["axes.titlesize"] = 9
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flywheel_mj.config import build_profile  # noqa: E402
+from flywheel_mj.workout import build_profile  # noqa: E402
 from flywheel_mj.driver import simulate  # noqa: E402
 from flywheel_mj.params import Device, Simulation  # noqa: E402
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from flywheel_mj.config import build_profile
+from flywheel_mj.workout import build_profile
 from flywheel_mj.driver import simulate
 from flywheel_mj.metrics import session_metrics
 from flywheel_mj.params import Device, ParameterError, Simulation

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from flywheel_mj.cli import main
-from flywheel_mj.config import build_profile, load_config
+from flywheel_mj.config import load_config
+from flywheel_mj.workout import build_profile
 from flywheel_mj.driver import simulate
 from flywheel_mj.metrics import session_metrics
 from flywheel_mj.params import USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation

@@ -1,7 +1,7 @@
 """The vectorized rigid-device path over many users (NumPy), exact for held input.
 
 A batch of users shares one device (I, b, τ_c) and one time grid t_k = k·h; each user has
-its own input, built by `flywheel_mj.config.build_profile` and evaluated here vectorized
+its own input, built by `flywheel_mj.workout.build_profile` and evaluated here vectorized
 across users (`InputBatch`), and optionally the force-velocity drive.
 
 Integration, held input (the population's convention, as ``input = "held"`` in the

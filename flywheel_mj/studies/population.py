@@ -32,7 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import RunConfig, build_profile
+from ..config import RunConfig
+from ..workout import build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
 from ..params import ParameterError, check_input_range, check_number
 from ..profiles import SEED_TORQUE
