@@ -29,6 +29,48 @@ def _delegate_breakpoints(base):
     return tuple(base.breakpoints()) if hasattr(base, "breakpoints") else ()
 
 
+def fatigue_level(t, windows, rate, recovery) -> np.ndarray:
+    """The fatigue state f(t) of `FatigueState`: df/dt = rate·(1 − f) inside the windows
+    (start, end), −recovery·f outside, f(0) = 0; exact, piecewise exponential. Written once
+    for one user (scalars, t of any shape) and for many (t as a column (L, 1), each start,
+    end, rate and recovery a row (1, n): f is then (L, n))."""
+    t = np.asarray(t, dtype=float)
+    f = np.zeros_like(t)
+    level, clock = 0.0, 0.0  # f at time `clock` (per user)
+    for start, end in windows:
+        rest = (t >= clock) & (t < start)
+        f = np.where(rest, level * np.exp(-recovery * (t - clock)), f)
+        level = level * np.exp(-recovery * (start - clock))
+        work = (t >= start) & (t < end)
+        f = np.where(work, 1.0 - (1.0 - level) * np.exp(-rate * (t - start)), f)
+        level = 1.0 - (1.0 - level) * np.exp(-rate * (end - start))
+        clock = end
+    return np.where(t >= clock, level * np.exp(-recovery * (t - clock)), f)
+
+
+def noise_value(t, white_std, low_std, draws, rate, freqs, phases) -> np.ndarray:
+    """The noise of `Noisy` before its rep-window mask, N m: `white_std` times the white
+    draws (on the grid k/rate Hz) interpolated linearly, plus `low_std`·√(2/16) times 16
+    cosines. Written once for one user (draws (m,), freqs and phases (16,), t any shape)
+    and for many (draws (m, n), freqs and phases (n, 16), the stds (1, n), t 1-D: (L, n))."""
+    t = np.asarray(t, dtype=float)
+    draws = np.asarray(draws, dtype=float)
+    grid = np.arange(draws.shape[0]) / rate
+    j = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
+    lo, hi = draws[j], draws[j + 1]
+    step, offset = grid[j + 1] - grid[j], t - grid[j]
+    if draws.ndim == 2:
+        step, offset, on = step[:, None], offset[:, None], (t == grid[j])[:, None]
+    else:
+        on = t == grid[j]
+    out = white_std * np.where(on, lo, (hi - lo) / step * offset + lo)
+    if np.any(np.asarray(low_std) > 0):
+        phase = (2 * math.pi * freqs * t[..., None] + phases if draws.ndim == 1 else
+                 2 * math.pi * np.asarray(freqs)[None] * t[:, None, None] + np.asarray(phases)[None])
+        out = out + low_std * math.sqrt(2.0 / 16) * np.cos(phase).sum(axis=-1)
+    return out
+
+
 @dataclass(frozen=True)
 class FatigueState:
     """u_eff(t) = u(t)·(1 − f(t)) with a first-order fatigue state f ∈ [0, 1).
@@ -48,19 +90,7 @@ class FatigueState:
 
     def fatigue(self, t) -> np.ndarray:
         """f(t), dimensionless, any shape of t (s)."""
-        t = np.asarray(t, dtype=float)
-        f = np.zeros_like(t)
-        level, clock = 0.0, 0.0  # f at time `clock`
-        for start, end in self.base.windows():
-            rest = (t >= clock) & (t < start)
-            f = np.where(rest, level * np.exp(-self.recovery * (t - clock)), f)
-            level *= math.exp(-self.recovery * (start - clock))
-            work = (t >= start) & (t < end)
-            f = np.where(work, 1.0 - (1.0 - level) * np.exp(-self.rate * (t - start)), f)
-            level = 1.0 - (1.0 - level) * math.exp(-self.rate * (end - start))
-            clock = end
-        after = t >= clock
-        return np.where(after, level * np.exp(-self.recovery * (t - clock)), f)
+        return fatigue_level(t, self.base.windows(), self.rate, self.recovery)
 
     def __call__(self, t) -> np.ndarray:
         return np.asarray(self.base(t)) * (1.0 - self.fatigue(t))
@@ -146,12 +176,7 @@ class Noisy:
         """The noise alone at t (s), before the rep-window mask, N m."""
         t = np.asarray(t, dtype=float)
         white, freqs, phases = self.draws(float(np.max(t)) if t.size else 0.0)
-        grid = np.arange(white.size) / self.rate
-        out = self.white * np.interp(t, grid, white)
-        if self.low > 0:
-            out = out + self.low * math.sqrt(2.0 / 16) * np.cos(
-                2 * math.pi * freqs * t[..., None] + phases).sum(axis=-1)
-        return out
+        return noise_value(t, self.white, self.low, white, self.rate, freqs, phases)
 
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)

@@ -54,8 +54,7 @@ class SinePulse(Pulse):
         object.__setattr__(self, "duration", check_number("rep_duration", self.duration, 0.0, 1e4, low_open=True))
 
     def value(self, u):
-        inside = (u >= 0.0) & (u <= self.duration)
-        return np.where(inside, self.amplitude * np.sin(np.pi * np.clip(u, 0.0, self.duration) / self.duration), 0.0)
+        return sine_value(u, self.amplitude, self.duration)
 
 
 @dataclass(frozen=True)
@@ -70,7 +69,7 @@ class ConstantPulse(Pulse):
         object.__setattr__(self, "duration", check_number("rep_duration", self.duration, 0.0, 1e5, low_open=True))
 
     def value(self, u):
-        return np.where((u >= 0.0) & (u < self.duration), self.amplitude, 0.0)
+        return constant_value(u, self.amplitude, self.duration)
 
 
 @dataclass(frozen=True)
@@ -94,18 +93,41 @@ class TrapezoidPulse(Pulse):
         return self.rise + self.hold + self.fall
 
     def value(self, u):
-        u = np.asarray(u, dtype=float)
-        a, r, h, f = self.amplitude, self.rise, self.hold, self.fall
-        up = np.clip(u / r, 0.0, 1.0) if r > 0 else (u >= 0.0).astype(float)
-        down = np.clip((r + h + f - u) / f, 0.0, 1.0) if f > 0 else (u < r + h).astype(float)
-        inside = (u >= 0.0) & (u < self.duration)
-        return np.where(inside, a * np.minimum(up, down), 0.0)
+        return trapezoid_value(u, self.amplitude, self.rise, self.hold, self.fall)
 
     def local_breakpoints(self):
         return tuple(sorted({0.0, self.rise, self.rise + self.hold, self.duration}))
 
 
 PULSES = {"sine": SinePulse, "constant": ConstantPulse, "trapezoid": TrapezoidPulse}
+
+
+# The pulses' shapes, written once: scalars for one user (the classes above) or arrays that
+# broadcast against u for many (`flywheel_mj.studies.fast.InputBatch`). u: local time, s.
+
+def sine_value(u, amplitude, duration) -> np.ndarray:
+    """amplitude·sin(π u/duration) on 0 ≤ u ≤ duration, else 0."""
+    u = np.asarray(u, dtype=float)
+    inside = (u >= 0.0) & (u <= duration)
+    return np.where(inside, amplitude * np.sin(np.pi * np.clip(u, 0.0, duration) / duration), 0.0)
+
+
+def constant_value(u, amplitude, duration) -> np.ndarray:
+    """amplitude on 0 ≤ u < duration, else 0."""
+    u = np.asarray(u, dtype=float)
+    return np.where((u >= 0.0) & (u < duration), amplitude, 0.0)
+
+
+def trapezoid_value(u, amplitude, rise, hold, fall) -> np.ndarray:
+    """A linear rise over `rise` s, `hold` s at amplitude, a linear fall over `fall` s (a
+    zero rise or fall is a step)."""
+    u = np.asarray(u, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(np.asarray(rise) > 0, np.clip(u / rise, 0.0, 1.0), (u >= 0.0).astype(float))
+        down = np.where(np.asarray(fall) > 0, np.clip((rise + hold + fall - u) / fall, 0.0, 1.0),
+                        (u < rise + hold).astype(float))
+    inside = (u >= 0.0) & (u < rise + hold + fall)
+    return np.where(inside, amplitude * np.minimum(up, down), 0.0)
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..effort import FatigueState, ForceVelocity, Noisy, Tabulated, WithBraking
+from ..effort import (FatigueState, ForceVelocity, Noisy, Tabulated, WithBraking, fatigue_level,
+                      noise_value)
 from ..params import USER_TORQUE_RANGE, ParameterError, check_input_range
-from ..profiles import ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse
+from ..profiles import (ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse, constant_value,
+                        sine_value, trapezoid_value)
 from ..reference.closed_form import phi
 from ..reference.quadratic_drag import slip, slip_stop
 
@@ -157,37 +159,17 @@ class InputBatch:
         return out
 
     def _fatigue(self, t: np.ndarray) -> np.ndarray:
-        """f(t) of `FatigueState`, per user: (len(t), n)."""
+        """f(t) of `FatigueState`, per user: (len(t), n) (`effort.fatigue_level`)."""
         assert self.fatigue is not None
         rate, rec = self.fatigue
-        tt = t[:, None]
-        f = np.zeros((t.size, self.n))
-        level, clock = np.zeros((1, self.n)), np.zeros((1, self.n))
-        for start, end in zip(self.starts, self.ends):
-            start, end = start[None, :], end[None, :]
-            rest = (tt >= clock) & (tt < start)
-            f = np.where(rest, level * np.exp(-rec * (tt - clock)), f)
-            level = level * np.exp(-rec * (start - clock))
-            work = (tt >= start) & (tt < end)
-            f = np.where(work, 1.0 - (1.0 - level) * np.exp(-rate * (tt - start)), f)
-            level = 1.0 - (1.0 - level) * np.exp(-rate * (end - start))
-            clock = end
-        return np.where(tt >= clock, level * np.exp(-rec * (tt - clock)), f)
+        windows = [(a[None, :], b[None, :]) for a, b in zip(self.starts, self.ends)]
+        return np.broadcast_to(fatigue_level(t[:, None], windows, rate, rec), (t.size, self.n))
 
     def _noise(self, t: np.ndarray) -> np.ndarray:
-        """`Noisy.noise` per user: linear interpolation of the white draws + the cosines."""
+        """`Noisy.noise` per user: (len(t), n) (`effort.noise_value`)."""
         assert self.noise is not None
         white, low, draws, rate, freqs, phases = self.noise
-        grid = np.arange(draws.shape[0]) / rate
-        j = np.clip(np.searchsorted(grid, t, side="right") - 1, 0, grid.size - 2)
-        lo, hi = draws[j], draws[j + 1]
-        slope = (hi - lo) / (grid[j + 1] - grid[j])[:, None]
-        at = np.where((t == grid[j])[:, None], lo, slope * (t - grid[j])[:, None] + lo)
-        out = white * at
-        if np.any(low > 0):
-            waves = np.cos(2 * math.pi * freqs[None] * t[:, None, None] + phases[None]).sum(axis=-1)
-            out = np.where(low > 0, out + low * math.sqrt(2.0 / 16) * waves, out)
-        return out
+        return noise_value(t, white, low, draws, rate, freqs, phases)
 
 
 def _rows(t: np.ndarray, start: np.ndarray, end: np.ndarray) -> slice:
@@ -197,26 +179,13 @@ def _rows(t: np.ndarray, start: np.ndarray, end: np.ndarray) -> slice:
 
 
 def _pulse_value(kind: str, p: dict, u: np.ndarray) -> np.ndarray:
-    """The pulses' ``value(u)`` with per-user parameters (each (1, n)); u: (L, n) local time."""
-    a = p["amplitude"]
+    """The pulses' shapes (`flywheel_mj.profiles`) with per-user parameters (each (1, n));
+    u: (L, n) local time, s."""
     if kind == "sine":
-        d = p["duration"]
-        outside = (u < 0.0) | (u > d)
-        x = np.clip(u, 0.0, d)
-        np.multiply(np.pi, x, out=x)
-        np.divide(x, d, out=x)
-        np.sin(x, out=x)
-        np.multiply(a, x, out=x)
-        x[outside] = 0.0
-        return x
+        return sine_value(u, p["amplitude"], p["duration"])
     if kind == "constant":
-        return np.where((u >= 0.0) & (u < p["duration"]), a, 0.0)
-    r, h, f = p["rise"], p["hold"], p["fall"]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(r > 0, np.clip(u / r, 0.0, 1.0), (u >= 0.0).astype(float))
-        down = np.where(f > 0, np.clip((r + h + f - u) / f, 0.0, 1.0), (u < r + h).astype(float))
-    inside = (u >= 0.0) & (u < r + h + f)
-    return np.where(inside, a * np.minimum(up, down), 0.0)
+        return constant_value(u, p["amplitude"], p["duration"])
+    return trapezoid_value(u, p["amplitude"], p["rise"], p["hold"], p["fall"])
 
 
 def _unwrap(profile) -> dict:
