@@ -332,6 +332,18 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
 CHUNK_STEPS = (16, 128)
 
 
+def _rollout_chunk(model, data, states, sensors, controls, k: int, c: int, warm) -> None:
+    """Steps k .. k + c − 1 by `mujoco.rollout` from states[k] (warm start `warm`), into
+    states[k + 1 .. k + c] and the sensors of states k .. k + c − 1."""
+    state = np.empty((1, c, states.shape[1]))
+    sensordata = np.empty((1, c, model.nsensordata))
+    rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
+                    control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
+                    skip_checks=True, state=state, sensordata=sensordata)
+    check_warnings(data)
+    states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
+
+
 def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls: np.ndarray,
              stepper=None, progress=None) -> tuple[np.ndarray, np.ndarray]:
     """`mujoco.rollout` over `controls`; the same returns as `run_plain`, bit for bit.
@@ -352,13 +364,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         warm = np.zeros((1, model.nv))
         for k in range(0, n, chunk):
             c = min(chunk, n - k)
-            state = np.empty((1, c, len(init)))
-            sensordata = np.empty((1, c, model.nsensordata))
-            rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
-                            control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
-                            skip_checks=True, state=state, sensordata=sensordata)
-            check_warnings(data)
-            states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
+            _rollout_chunk(model, data, states, sensors, controls, k, c, warm)
             warm = data.qacc_warmstart[None, :].copy()
             if progress is not None:
                 progress(k + c, n)
@@ -371,13 +377,7 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     k, chunk, warm = 0, CHUNK_STEPS[0], np.zeros((1, model.nv))
     while k < n:
         c = min(chunk, n - k)
-        state = np.empty((1, c, len(init)))
-        sensordata = np.empty((1, c, model.nsensordata))
-        rollout.rollout([model], [data], states[k][None, :], controls[None, k:k + c],
-                        control_spec=CONTROL_SPEC, nstep=c, initial_warmstart=warm,
-                        skip_checks=True, state=state, sensordata=sensordata)
-        check_warnings(data)
-        states[k + 1:k + c + 1], sensors[k:k + c] = state[0], sensordata[0]
+        _rollout_chunk(model, data, states, sensors, controls, k, c, warm)
         sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
         if progress is not None and (k + c) // PROGRESS_STEPS > k // PROGRESS_STEPS:
             progress(k + c, n)

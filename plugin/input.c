@@ -86,28 +86,11 @@ static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, 
     snprintf(err, errsz, "%s: the plugin instance is not attached to an actuator", INPUT_NAME);
     return -1;
   }
-  mjtNum adr;
-  if (fw_read_number(m, instance, INPUT_NAME, "userdata", 0, -1, -1, 1e9, 0, &adr, err, errsz)) {
+  if (fw_read_address(m, instance, INPUT_NAME, "userdata", INPUT_NSLOT, &in->userdata, err,
+                      errsz)) {
     return -1;
   }
-  if (adr != floor(adr) || (adr >= 0 && adr + INPUT_NSLOT > m->nuserdata)) {
-    snprintf(err, errsz, "%s: attribute 'userdata' must be -1 or an integer address with %d "
-             "userdata slots from it (nuserdata = %d, got %g)", INPUT_NAME, INPUT_NSLOT,
-             (int)m->nuserdata, adr);
-    return -1;
-  }
-  in->userdata = (int)adr;
-  if (fw_read_number(m, instance, INPUT_NAME, "person", 0, -1, -1, 1e9, 0, &adr, err, errsz)) {
-    return -1;
-  }
-  if (adr != floor(adr) || (adr >= 0 && adr + PERSON_NSLOT > m->nuserdata)) {
-    snprintf(err, errsz, "%s: attribute 'person' must be -1 or an integer address with %d "
-             "userdata slots from it (nuserdata = %d, got %g)", INPUT_NAME, PERSON_NSLOT,
-             (int)m->nuserdata, adr);
-    return -1;
-  }
-  in->person = (int)adr;
-  return 0;
+  return fw_read_address(m, instance, INPUT_NAME, "person", PERSON_NSLOT, &in->person, err, errsz);
 }
 
 #define INPUT_FACTOR fw_stage_nstate(INPUT_NQ)  // plugin-state index of the held factor

@@ -21,6 +21,7 @@
 #define FLYWHEEL_MJ_PLUGIN_STAGE_H_
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -124,6 +125,22 @@ static inline int fw_read_joint(const mjModel* m, int instance, const char* plug
   }
   *qposadr = m->jnt_qposadr[id];
   *dofadr = m->jnt_dofadr[id];
+  return 0;
+}
+
+// Read the optional attribute `name`: a userdata address with `nslot` slots from it, or
+// -1 (the default: none). 0 on success, -1 with the message in err.
+static inline int fw_read_address(const mjModel* m, int instance, const char* plugin,
+                                  const char* name, int nslot, int* out, char* err, int errsz) {
+  mjtNum adr;
+  if (fw_read_number(m, instance, plugin, name, 0, -1, -1, 1e9, 0, &adr, err, errsz)) return -1;
+  if (adr != floor(adr) || (adr >= 0 && adr + nslot > m->nuserdata)) {
+    snprintf(err, errsz, "%s: attribute '%s' must be -1 or an integer address with %d "
+             "userdata slots from it (nuserdata = %d, got %g)", plugin, name, nslot,
+             (int)m->nuserdata, adr);
+    return -1;
+  }
+  *out = (int)adr;
   return 0;
 }
 

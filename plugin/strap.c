@@ -168,14 +168,7 @@ static int fw_strap_parse(const mjModel* m, int instance, Strap* s, char* err, i
     return -1;
   }
   s->theta_end = s->length / s->radius;
-  mjtNum adr;
-  if (fw_read_number(m, instance, p, "userdata", 0, -1, -1, 1e9, 0, &adr, err, errsz)) return -1;
-  if (adr != floor(adr) || (adr >= 0 && adr + 2 > m->nuserdata)) {
-    snprintf(err, errsz, "%s: attribute 'userdata' must be -1 or an integer address with 2 "
-             "userdata slots from it (nuserdata = %d, got %g)", p, (int)m->nuserdata, adr);
-    return -1;
-  }
-  s->userdata = (int)adr;
+  if (fw_read_address(m, instance, p, "userdata", 2, &s->userdata, err, errsz)) return -1;
   return fw_strap_sensors(m, instance, s->sensor_adr, err, errsz);
 }
 

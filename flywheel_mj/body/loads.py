@@ -47,12 +47,14 @@ def strap_wrench(ex: Exercise, model, data, tension: float) -> None:
         data.xfrc_applied[b, 3:] += np.cross(data.site_xpos[s] - data.xipos[b], f)
 
 
-def inverse(ex: Exercise, qpos, qvel, qacc, tension: float, feet: bool | None = None):
+def inverse(ex: Exercise, qpos, qvel, qacc, tension: float, feet: bool | None = None,
+            data=None):
     """(joint generalized forces (nv,) N m net of the strap, root residual (6,)) of one
-    state; `feet`: carry the residual to the feet (default: for the squat)."""
+    state; `feet`: carry the residual to the feet (default: for the squat); `data`: an
+    MjData of `ex.model` to reuse (a series of states), by default a new one."""
     import mujoco
     model = ex.model
-    data = mujoco.MjData(model)
+    data = mujoco.MjData(model) if data is None else data
     data.qpos[:], data.qvel[:] = qpos, qvel
     mujoco.mj_kinematics(model, data)
     mujoco.mj_comPos(model, data)
@@ -99,8 +101,9 @@ def joint_loads(traj, ex: Exercise, rate: float = RATE) -> dict:
     qacc = savgol_filter(qvel, win, 3, deriv=1, delta=h, axis=0)
     out: dict = {"t": t, "grf": np.zeros((len(t), 3))}
     taus = np.zeros((len(t), m.nv))
+    data = mujoco.MjData(m)
     for k in range(len(t)):
-        taus[k], res = inverse(ex, qs[k], qvel[k], qacc[k], float(tension[k]))
+        taus[k], res = inverse(ex, qs[k], qvel[k], qacc[k], float(tension[k]), data=data)
         out["grf"][k] = res[:3]
     for group, joints in GROUPS.items():
         dofs = [int(m.joint(j).dofadr[0]) for j in joints]

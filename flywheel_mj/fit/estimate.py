@@ -220,6 +220,15 @@ class Linearised:
         return head + f" (scaled Jacobian condition number {self.cond:.1e})"
 
 
+def width_reason(value: float, halfwidth: float, scale: float, confidence: float) -> str:
+    """Why an interval of `halfwidth` about `value` is too wide to report (the fits'
+    one wording): its size relative to the estimate, or the estimate at its bound 0."""
+    rel = halfwidth / abs(value) if value > 1e-9 * scale else math.inf
+    return (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else
+            "the estimate is at its bound 0" if rel == math.inf else
+            f"the {confidence:.0%} interval is over 10 times the estimate")
+
+
 def torque_interpolation_error(t, tau) -> float:
     """Relative error of the torque's impulse from interpolating it linearly between samples.
 
@@ -379,10 +388,7 @@ def fit_trace(trace: Trace, *, params=("inertia", "damping", "friction"), base: 
                 reason += ("; a spin-down without applied torque gives only damping/inertia and "
                            "friction/inertia: fix the inertia (--inertia) and fit damping,friction")
         elif i < len(names) and not hw <= max_rel_halfwidth * abs(x[i]):
-            top, rel = x[i] + hw, hw / abs(x[i]) if x[i] > 1e-9 * scale[i] else math.inf
-            why = (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else
-                   "the estimate is at its bound 0" if rel == math.inf else
-                   f"the {confidence:.0%} interval is over 10 times the estimate")
+            top, why = x[i] + hw, width_reason(x[i], hw, scale[i], confidence)
             reason = (f"not identifiable from this trace: {why}; the data bound it only to "
                       f"<= {top:.3g} {unit}")
             if n == "friction":

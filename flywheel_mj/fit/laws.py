@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..params import ParameterError
-from .estimate import Estimate, Linearised, cumtrapz
+from .estimate import Estimate, Linearised, cumtrapz, width_reason
 from .impulses import Impulses
 
 #: term → (device field, unit, symbol)
@@ -237,10 +237,7 @@ def law_estimates(lin: Linearised, names, x, scale, confidence: float, max_rel_h
         if reason:
             pass
         elif not hw <= max_rel_halfwidth * abs(x[i]):
-            rel = hw / abs(x[i]) if x[i] > 1e-9 * scale[i] else math.inf
-            why = (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else
-                   "the estimate is at its bound 0" if rel == math.inf else
-                   f"the {confidence:.0%} interval is over 10 times the estimate")
+            why = width_reason(x[i], hw, scale[i], confidence)
             reason = f"not identifiable from these segments: {why}; the data bound it only to <= {x[i] + hw:.3g} {unit}"
         ok = not reason
         v = float(x[i])

@@ -82,7 +82,7 @@ import numpy as np
 
 from ..params import Device, ParameterError, field_specs
 from .data import Trace, check_points, check_strap_roles
-from .estimate import Estimate, Linearised, cumtrapz
+from .estimate import Estimate, Linearised, cumtrapz, width_reason
 
 if TYPE_CHECKING:                               # scipy is imported where a fit solves
     from ..reference.strap import StrapSolution
@@ -514,10 +514,7 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
         if reason:
             pass
         elif not hw <= max_rel_halfwidth * abs(x[i]):
-            rel = hw / abs(x[i]) if x[i] > 1e-9 * scale[i] else math.inf
-            why = (f"the {confidence:.0%} interval is ±{rel:.0%} of the estimate" if rel < 10 else
-                   "the estimate is at its bound 0" if rel == math.inf else
-                   f"the {confidence:.0%} interval is over 10 times the estimate")
+            why = width_reason(x[i], hw, scale[i], confidence)
             reason = (f"not identifiable from this trace ({', '.join(chans)}): {why} "
                       f"({x[i]:.3g} {unit} at the least-squares optimum)")
         elif x[i] >= hi[i] * (1 - 1e-6) or (lo[i] > 0 and x[i] <= lo[i] * (1 + 1e-6)):

@@ -299,54 +299,9 @@ def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction:
     (exact, as the ODE holds exactly within each stretch). With a quadratic drag k =
     `drag` > 0 (N m s²) each stretch is the Riccati form of `quadratic_drag.slip`.
     """
-    if drag:
-        return _zero_order_hold_drag(tau, dt, inertia, damping, friction, drag, omega0)
-    I, b, tc = inertia, damping, friction
-    kr = b / I
-    e_full, (p1_full, p2_full) = math.exp(-kr * dt), _phi12(-kr * dt)
-    th, w, work, diss = 0.0, float(omega0), 0.0, 0.0
-    n = len(tau) + 1
-    TH, W, WK, DS = [0.0] * n, [w] * n, [0.0] * n, [0.0] * n
-    mode, n_events = None, 0
-    for j, tau_k in enumerate(np.asarray(tau, dtype=float).tolist()):
-        rem = dt
-        while True:
-            if tc > 0.0 and w == 0.0 and abs(tau_k) <= tc:
-                n_events += mode not in (None, 0.0)
-                mode = 0.0
-                break                                   # stuck for the rest of the step
-            s = math.copysign(1.0, w if w != 0.0 else tau_k) if tc > 0.0 else 0.0
-            n_events += mode is not None and mode != s
-            mode = s
-            net = tau_k - tc * s
-            a = net / I
-            v = stop_time(inertia=I, damping=b, friction=tc, omega0=w, tau=tau_k) if s else math.inf
-            if 0.0 < v < rem:                           # stops inside the step
-                p1, p2 = _phi12(-kr * v)
-                dth = w * v * p1 + a * v * v * p2
-                th, work = th + dth, work + tau_k * dth
-                diss += tau_k * dth + 0.5 * I * w * w
-                w, rem = 0.0, rem - v
-                continue
-            if rem == dt:
-                e, p1, p2 = e_full, p1_full, p2_full
-            else:
-                (p1, p2), e = _phi12(-kr * rem), math.exp(-kr * rem)
-            dth = w * rem * p1 + a * rem * rem * p2
-            w_new = w * e + a * rem * p1
-            th, work = th + dth, work + tau_k * dth
-            diss += tau_k * dth - 0.5 * I * (w_new * w_new - w * w)
-            w = w_new
-            break
-        TH[j + 1], W[j + 1], WK[j + 1], DS[j + 1] = th, w, work, diss
-    return np.asarray(TH), np.asarray(W), np.asarray(WK), np.asarray(DS), n_events
-
-
-def _zero_order_hold_drag(tau, dt, inertia, damping, friction, drag, omega0):
-    """`zero_order_hold` with drag k > 0: per stretch y = s·ω obeys y' = c − βy − αy²."""
-    from .quadratic_drag import slip, slip_stop
     I, tc = inertia, friction
-    beta, alpha = damping / I, drag / I
+    stop, advance = (_drag_stretch if drag else _linear_stretch)(dt, inertia, damping, friction, drag)
+    signed = tc > 0.0 or drag > 0.0  # a stretch has a direction: split it where ω reaches 0
     th, w, work, diss = 0.0, float(omega0), 0.0, 0.0
     n = len(tau) + 1
     TH, W, WK, DS = [0.0] * n, [w] * n, [0.0] * n, [0.0] * n
@@ -358,22 +313,53 @@ def _zero_order_hold_drag(tau, dt, inertia, damping, friction, drag, omega0):
                 n_events += tc > 0.0 and mode not in (None, 0.0)
                 mode = 0.0
                 break                                   # at rest for the rest of the step
-            s = math.copysign(1.0, w if w != 0.0 else tau_k)
+            s = math.copysign(1.0, w if w != 0.0 else tau_k) if signed else 0.0
             n_events += tc > 0.0 and mode is not None and mode != s
             mode = s
-            y0, c = abs(w), (s * tau_k - tc) / I
-            v = float(slip_stop(y0, c, beta, alpha))
+            v = stop(w, tau_k, s) if signed else math.inf
             if 0.0 < v < rem:                           # stops inside the step
-                dth = s * float(slip(v, y0, c, beta, alpha)[0])
+                dth = advance(w, tau_k, s, v)[0]
                 th, work = th + dth, work + tau_k * dth
                 diss += tau_k * dth + 0.5 * I * w * w
                 w, rem = 0.0, rem - v
                 continue
-            Y, y = (float(v) for v in slip(rem, y0, c, beta, alpha))
-            dth, w_new = s * Y, s * y
+            dth, w_new = advance(w, tau_k, s, rem)
             th, work = th + dth, work + tau_k * dth
             diss += tau_k * dth - 0.5 * I * (w_new * w_new - w * w)
             w = w_new
             break
         TH[j + 1], W[j + 1], WK[j + 1], DS[j + 1] = th, w, work, diss
     return np.asarray(TH), np.asarray(W), np.asarray(WK), np.asarray(DS), n_events
+
+
+def _linear_stretch(dt, inertia, damping, friction, drag):
+    """(stop, advance) of a slip stretch of I ω' = τ − bω − τ_c s: the stop time of
+    `stop_time` and (Δθ, ω) after t from the φ-forms (the full step's φ cached)."""
+    I, b, tc = inertia, damping, friction
+    kr = b / I
+    full = (math.exp(-kr * dt), *_phi12(-kr * dt))
+
+    def stop(w, tau_k, s):
+        return stop_time(inertia=I, damping=b, friction=tc, omega0=w, tau=tau_k)
+
+    def advance(w, tau_k, s, t):
+        e, p1, p2 = full if t == dt else (math.exp(-kr * t), *_phi12(-kr * t))
+        a = (tau_k - tc * s) / I
+        return w * t * p1 + a * t * t * p2, w * e + a * t * p1
+    return stop, advance
+
+
+def _drag_stretch(dt, inertia, damping, friction, drag):
+    """(stop, advance) with drag k > 0: y = s·ω obeys y' = c − βy − αy²
+    (`quadratic_drag.slip`)."""
+    from .quadratic_drag import slip, slip_stop
+    I, tc = inertia, friction
+    beta, alpha = damping / I, drag / I
+
+    def stop(w, tau_k, s):
+        return float(slip_stop(abs(w), (s * tau_k - tc) / I, beta, alpha))
+
+    def advance(w, tau_k, s, t):
+        Y, y = slip(t, abs(w), (s * tau_k - tc) / I, beta, alpha)
+        return s * float(Y), s * float(y)
+    return stop, advance
