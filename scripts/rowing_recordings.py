@@ -14,6 +14,7 @@ out/rowing_recordings/table.md and summary.json.
 from __future__ import annotations
 
 import argparse
+import sys
 import json
 import time
 from pathlib import Path
@@ -35,6 +36,11 @@ def main(argv=None) -> int:
     parser.add_argument("--data", default=str(Path(__file__).resolve().parents[2] / "shared/data/rowing-recordings"))
     parser.add_argument("--out", default="out/rowing_recordings")
     args = parser.parse_args(argv)
+    missing = [name for name in RECORDINGS if not (Path(args.data) / name).is_file()]
+    if missing:
+        print(f"rowing_recordings: --data {args.data} lacks {', '.join(missing)} (give the folder "
+              "of the recordings, e.g. --data ../shared/data/rowing-recordings)", file=sys.stderr)
+        return 2
     rows, summary = [], {}
     for name, (per_rev, inertia, engine) in RECORDINGS.items():
         t0 = time.perf_counter()
