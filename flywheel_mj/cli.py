@@ -46,8 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--out", metavar="DIR", default="out", help="output folder (default out/)")
     demo.add_argument("--no-video", action="store_true", help="skip the video (and its check)")
 
-    simulate = sub.add_parser("simulate", help="any device and workout: CSV, JSON, plot")
+    simulate = sub.add_parser("simulate", help="any device and workout: CSV, JSON (and a plot)")
     _add_run_options(simulate)
+    simulate.add_argument("--plot", action="store_true",
+                          help="also draw workout.png (matplotlib: about 0.7 s more)")
 
     render = sub.add_parser("render", help="simulate, then write a clip of it (MP4 or GIF)")
     _add_run_options(render)
@@ -79,16 +81,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
-                   check: bool = False) -> int:
+                   check: bool = False, plot: bool = True) -> int:
     """Simulate `config`, compare with the ODE, write trajectory.csv, summary.json,
-    workout.png and, with `video` (options of `write_video`), the clip; with `check`,
-    read the clip back and compare its wheel angle with the ODE. Returns the exit code."""
+    with `plot` workout.png and, with `video` (options of `write_video`), the clip; with
+    `check`, read the clip back and compare its wheel angle with the ODE. Returns the exit
+    code."""
     from .agreement import agreement
     from .driver import simulate
     from .budget import check_run_size
     from .metrics import rep_table, session_metrics
     from .outputs import staged_outputs, write_json
-    from .plots import save_workout_figure
 
     t0 = time.perf_counter()
     check_run_size(config, out_dir, video=video)
@@ -99,15 +101,17 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
     # The person is a closed loop with phases, which the ODE references (driven by a
     # profile of time) do not model: its run is checked by its energy balance instead.
     agree = None if "person" in traj.meta else agreement(traj, config.profile)
-    written = ["trajectory.csv", "summary.json", "workout.png"]
+    written = ["trajectory.csv", "summary.json"] + (["workout.png"] if plot else [])
     result = None
     with staged_outputs(out_dir) as stage:
         traj.to_csv(stage / "trajectory.csv")
         summary = {"parameters": config.as_dict(), "session": metrics.as_dict(),
                    "agreement_with_ode": agree.as_dict() if agree is not None else {
                        "skipped": "drive = person: no ODE reference for the closed-loop person"}}
-        save_workout_figure(traj, stage / "workout.png",
-                            reference=agree.reference if agree is not None else None)
+        if plot:
+            from .plots import save_workout_figure  # matplotlib: imported only to draw
+            save_workout_figure(traj, stage / "workout.png",
+                                reference=agree.reference if agree is not None else None)
         if video is not None:
             from .render import check_video, write_video
             name = f"workout.{video.get('fmt', 'mp4')}"
@@ -273,7 +277,7 @@ def _main(argv: list[str] | None) -> int:
             from .config import load_config
             config = load_config(args.config, args.assignments)
             if args.command == "simulate":
-                return _run_and_write(config, Path(args.out), echo=echo)
+                return _run_and_write(config, Path(args.out), echo=echo, plot=args.plot)
             return _run_and_write(config, Path(args.out), echo=echo, video=_video_options(args, config),
                                   check=args.check)
         if args.command in ("export", "view"):

@@ -5,6 +5,10 @@ peak and mean user power (W), energy delivered (J, the work by the user over the
 window), peak ω (rad/s), impulse ∫τ_user dt (N m s), and the time of peak power.
 Per session: totals, the work-energy balance W = ΔK + D, and the axle's losses split by
 law (viscous, quadratic drag, Coulomb) with the drag's share.
+
+The window metrics are written once, over (time, users): `WindowMetrics` takes samples in
+blocks along time, so a population streams through it in bounded memory (`BatchMetrics`),
+and one trajectory is the one-user, one-block case (`rep_metrics`).
 """
 
 from __future__ import annotations
@@ -14,6 +18,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .trajectory import StrapTrajectory, Trajectory
+
+#: Metric columns of a population or sweep (`metric_columns`): per session, then per rep
+#: as rep{r}_{name}; `metric_row` reads them off a `SessionMetrics`.
+SESSION_METRICS = ("work", "peak_power", "mean_power", "peak_omega", "final_omega", "peak_energy")
+REP_METRICS = ("peak_power", "mean_power", "energy", "peak_omega")
+UNITS = {"work": "J", "peak_power": "W", "mean_power": "W", "peak_omega": "rad/s",
+         "final_omega": "rad/s", "peak_energy": "J", "energy": "J"}
+#: Samples within this of a window's edge belong to it, s (the grid's round-off).
+EDGE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -119,6 +132,8 @@ class SessionMetrics:
     dissipated_coulomb: float = 0.0
     #: the quadratic drag's share of the axle's losses (0..1; 0 with no losses)
     drag_share: float = 0.0
+    #: J, the wheel's kinetic energy at its peak speed, ½·I·peak_omega²
+    peak_energy: float = 0.0
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -126,37 +141,162 @@ class SessionMetrics:
         return d
 
 
-def _trapz(y: np.ndarray, t: np.ndarray) -> float:
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
+def window_bounds(t: np.ndarray, start, end) -> tuple[np.ndarray, np.ndarray]:
+    """The first and last samples k0 ≤ k1 of the windows [start, end] (s, arrays of any
+    shape) on the sorted grid t (s): the samples inside, within `EDGE`; an end past the run
+    is its last sample, a start past it the last sample too."""
+    last = t.size - 1
+    k0 = np.minimum(np.searchsorted(t, np.asarray(start) - EDGE, side="left"), last)
+    k1 = np.searchsorted(t, np.minimum(end, t[-1]) + EDGE, side="right") - 1
+    return k0, np.maximum(k1, k0)
+
+
+class WindowMetrics:
+    """Peak power, energy, mean power, peak |ω| and impulse over windows, per window and user.
+
+    start, end: (R, n) windows (s) of n users on the grid t (s). `update` takes samples
+    ka .. ka + L − 1 along time, time-major (L, n): the power (W), the cumulative work (J),
+    |ω| (rad/s) and the cumulative impulse (N m s or N s); consecutive blocks may share a
+    sample. The results are (R, n) arrays: energy = W(k1) − W(k0), mean power = energy
+    over the window's span t(k1) − t(k0) (0 for a one-sample window), the peak power's
+    first sample `k_peak`.
+    """
+
+    def __init__(self, t: np.ndarray, start, end):
+        self.t = t
+        self.k0, self.k1 = window_bounds(t, start, end)
+        shape = self.k0.shape
+        self.peak_power, self.k_peak = np.full(shape, -np.inf), np.zeros(shape, dtype=int)
+        self.peak_omega = np.zeros(shape)
+        self.work0, self.work1, self.impulse0, self.impulse1 = (np.zeros(shape) for _ in range(4))
+
+    def update(self, ka: int, power, work, speed, impulse) -> None:
+        kb = ka + len(power) - 1
+        users = np.arange(self.k0.shape[1])
+        for r in range(self.k0.shape[0]):
+            k0, k1 = self.k0[r], self.k1[r]
+            lo, hi = max(int(k0.min()), ka), min(int(k1.max()), kb)
+            if lo > hi:
+                continue
+            rows = slice(lo - ka, hi - ka + 1)
+            kk = np.arange(lo, hi + 1)[:, None]
+            inside = (kk >= k0) & (kk <= k1)
+            p = np.where(inside, power[rows], -np.inf)
+            j = np.argmax(p, axis=0)
+            best = p[j, users]
+            better = best > self.peak_power[r]          # strict: the first peak is kept
+            self.peak_power[r] = np.where(better, best, self.peak_power[r])
+            self.k_peak[r] = np.where(better, lo + j, self.k_peak[r])
+            self.peak_omega[r] = np.maximum(self.peak_omega[r], np.where(inside, speed[rows], 0.0).max(axis=0))
+            for k, (w_store, i_store) in ((k0, (self.work0, self.impulse0)), (k1, (self.work1, self.impulse1))):
+                sel = np.flatnonzero((k >= ka) & (k <= kb))
+                w_store[r, sel] = work[k[sel] - ka, sel]
+                i_store[r, sel] = impulse[k[sel] - ka, sel]
+
+    @property
+    def energy(self) -> np.ndarray:
+        return self.work1 - self.work0
+
+    @property
+    def span(self) -> np.ndarray:
+        return self.t[self.k1] - self.t[self.k0]
+
+    @property
+    def mean_power(self) -> np.ndarray:
+        span = self.span
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(span > 0, self.energy / span, 0.0)
+
+    @property
+    def impulse(self) -> np.ndarray:
+        return self.impulse1 - self.impulse0
+
+
+def cumulative_trapezoid(y: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """∫y dt from t[0] to each sample by the trapezoid rule, along the first axis."""
+    steps = 0.5 * (y[1:] + y[:-1]) * np.diff(t).reshape((-1,) + (1,) * (y.ndim - 1))
+    return np.concatenate((np.zeros((1,) + y.shape[1:]), np.cumsum(steps, axis=0)))
 
 
 def rep_metrics(traj: Trajectory) -> tuple[RepMetrics, ...]:
-    """Metrics for each rep window that starts inside the trajectory."""
-    t, power, work = traj.t, traj.P, traj.work
-    spans = traj.meta.get("rep_spans")
-    out = []
-    for i, (start, end) in enumerate(traj.windows):
+    """Metrics for each rep window that starts inside the trajectory (`WindowMetrics` with
+    one user)."""
+    t = traj.t
+    windows = []
+    for start, end in traj.windows:
         if start >= t[-1]:
             break
-        k0 = int(np.searchsorted(t, start - 1e-12, side="left"))
-        k1 = int(np.searchsorted(t, min(end, t[-1]) + 1e-12, side="right")) - 1
-        k1 = max(k1, k0)
-        sl = slice(k0, k1 + 1)
-        p = power[sl]
-        kp = int(np.argmax(p))
-        energy = float(work[k1] - work[k0])
-        span = t[k1] - t[k0]
-        strap = isinstance(traj, StrapTrajectory)
-        phases = _strap_phases(traj, k0, k1) if strap else None
+        windows.append((float(start), float(end)))
+    if not windows:
+        return ()
+    spans = traj.meta.get("rep_spans")
+    strap = isinstance(traj, StrapTrajectory)
+    effort = traj.force_user if isinstance(traj, StrapTrajectory) else traj.tau_user
+    col = np.asarray(windows)[:, :1], np.asarray(windows)[:, 1:]
+    win = WindowMetrics(t, *col)
+    win.update(0, traj.P[:, None], traj.work[:, None], np.abs(traj.omega)[:, None],
+               cumulative_trapezoid(effort, t)[:, None])
+    energy, mean, impulse = win.energy[:, 0], win.mean_power[:, 0], win.impulse[:, 0]
+    out = []
+    for i, (start, end) in enumerate(windows):
         out.append(RepMetrics(
-            rep=i + 1, start=float(start), end=float(end), peak_power=float(p[kp]),
-            mean_power=energy / span if span > 0 else 0.0, energy=energy,
-            peak_omega=float(np.max(np.abs(traj.omega[sl]))),
-            impulse=_trapz(traj.force_user[sl] if isinstance(traj, StrapTrajectory)
-                           else traj.tau_user[sl], t[sl]),
-            time_of_peak_power=float(t[k0 + kp]), phases=phases,
+            rep=i + 1, start=start, end=end, peak_power=float(win.peak_power[i, 0]),
+            mean_power=float(mean[i]), energy=float(energy[i]), peak_omega=float(win.peak_omega[i, 0]),
+            impulse=float(impulse[i]), time_of_peak_power=float(t[win.k_peak[i, 0]]),
+            phases=_strap_phases(traj, int(win.k0[i, 0]), int(win.k1[i, 0])) if strap else None,
             person=person_rep(traj, *spans[i]) if spans else None))
     return tuple(out)
+
+
+class BatchMetrics:
+    """The population's metrics (`metric_columns`) of n users fed block by block with the
+    held input's samples: τ_user (N m) and ω (rad/s), time-major (L + 1, n) for samples
+    k = ka .. ka + L, consecutive blocks sharing a sample. The session is one more window,
+    the whole run. windows: (R, n, 2) rep windows (s); sim: the `Simulation`; inertia: I,
+    kg m². Work is Σ h·τ_k·(ω_k + ω_k+1)/2, as `Trajectory.work` of a held run."""
+
+    def __init__(self, windows: np.ndarray, sim, inertia: float):
+        self.h, self.inertia, self.t = sim.dt, inertia, sim.times
+        reps, n = windows.shape[:2]
+        whole = np.broadcast_to([[self.t[0]], [self.t[-1]]], (2, n))[:, None, :]
+        start = np.concatenate((windows[..., 0], whole[0]))
+        end = np.concatenate((windows[..., 1], whole[1]))
+        self.valid = windows[..., 0] < self.t[-1]
+        self.windows = WindowMetrics(self.t, start, end)
+        self.work, self.final = np.zeros(n), np.zeros(n)
+
+    def update(self, ka: int, tau: np.ndarray, omega: np.ndarray) -> None:
+        steps = self.h * tau[:-1] * (0.5 * (omega[1:] + omega[:-1]))
+        work = np.cumsum(np.concatenate((self.work[None, :], steps)), axis=0)
+        self.windows.update(ka, tau * omega, work, np.abs(omega), np.zeros_like(work))
+        self.work, self.final = work[-1], omega[-1]
+
+    def result(self) -> np.ndarray:
+        """(n, len(columns)) metrics; reps that start after the run are NaN."""
+        w = self.windows
+        peak_omega = w.peak_omega[-1]
+        session = [w.energy[-1], w.peak_power[-1], w.mean_power[-1], peak_omega, self.final,
+                   0.5 * self.inertia * peak_omega**2]
+        reps = []
+        for r in range(len(self.valid)):
+            for col in (w.peak_power[r], w.mean_power[r], w.energy[r], w.peak_omega[r]):
+                reps.append(np.where(self.valid[r], col, np.nan))
+        return np.column_stack(session + reps)
+
+
+def metric_columns(reps: int) -> tuple:
+    """The column names of `metric_row` and `BatchMetrics.result` for `reps` reps."""
+    return SESSION_METRICS + tuple(f"rep{r + 1}_{m}" for r in range(reps) for m in REP_METRICS)
+
+
+def metric_row(session: "SessionMetrics", reps: int) -> np.ndarray:
+    """The `metric_columns(reps)` of a `SessionMetrics` (NaN for reps it lacks): the numbers
+    `BatchMetrics` gives, read off a MuJoCo trajectory's metrics."""
+    row = [getattr(session, m) for m in SESSION_METRICS]
+    for r in range(reps):
+        rep = session.reps[r] if r < len(session.reps) else None
+        row += [np.nan if rep is None else getattr(rep, m) for m in REP_METRICS]
+    return np.array(row, dtype=float)
 
 
 def _ratio(a: float, b: float) -> float:
@@ -199,9 +339,10 @@ def session_metrics(traj: Trajectory) -> SessionMetrics:
         delta_kinetic=float(traj.K[-1] - traj.K[0]), balance_residual=traj.balance_residual(),
         peak_power=float(np.max(traj.P)), mean_power=work / duration if duration > 0 else 0.0,
         peak_omega=float(np.max(np.abs(traj.omega))), final_omega=float(traj.omega[-1]),
-        impulse=_trapz(traj.tau_user, traj.t), reps=rep_metrics(traj),
+        impulse=float(cumulative_trapezoid(traj.tau_user, traj.t)[-1]), reps=rep_metrics(traj),
         dissipated_viscous=losses["viscous"], dissipated_drag=losses["drag"],
-        dissipated_coulomb=losses["coulomb"], drag_share=losses["drag"] / total if total > 0 else 0.0)
+        dissipated_coulomb=losses["coulomb"], drag_share=losses["drag"] / total if total > 0 else 0.0,
+        peak_energy=0.5 * traj.device.inertia * float(np.max(np.abs(traj.omega))) ** 2)
 
 
 def rep_table(metrics: SessionMetrics) -> str:

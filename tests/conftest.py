@@ -1,5 +1,8 @@
 """Test-session set-up: choose the offscreen GL backend before any test imports mujoco,
-as the ``flywheel-mj`` command does (``import flywheel_mj`` itself has no side effects)."""
+as the ``flywheel-mj`` command does (``import flywheel_mj`` itself has no side effects);
+and group the tests for pytest-xdist (``-n auto --dist loadgroup`` in pyproject.toml):
+a file's tests run in one worker, so its module fixtures run once, and every test of
+`validation_report` runs in the same worker, so `validate` runs once per session."""
 
 import pytest
 
@@ -14,3 +17,9 @@ def validation_report():
     process per core (about 30 s on 2 cores)."""
     from flywheel_mj.validate import run_validation
     return run_validation(workers=None)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        group = "validate" if "validation_report" in item.fixturenames else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))

@@ -146,19 +146,24 @@ def test_mujoco_native_drag_matches_the_closed_form(device):
         assert t_stop < 12.0 and np.all(traj.omega[traj.t > t_stop + 1e-3] == 0.0)
 
 
-def test_the_fast_path_steps_drag_exactly_as_the_reference():
-    """The population's vectorized held step with drag equals the reference's held solution
-    (both exact; they share the Riccati forms, so to round-off), through stops and reversals."""
-    from flywheel_mj.studies.fast import BatchMetrics, InputBatch, run_batch
+def test_the_fast_path_steps_each_user_with_drag_as_the_one_user_reference():
+    """Both take `HeldStep` (checked against DOP853 in
+    `test_held_input_with_drag_is_the_exact_piecewise_solution`); users stepped together,
+    each stopping and reversing at its own steps, are each the one-user held reference bit
+    for bit: the batch's masks and scatters mix no users."""
+    from flywheel_mj.metrics import BatchMetrics
+    from flywheel_mj.studies.fast import InputBatch, run_batch
     dev = Device(friction=0.3, drag=2e-3)
     sim = Simulation(t_end=12.0, input="held")
-    p = build_profile(dict(profile="sine", amplitude=1.0, rep_duration=1.0, reps=3, rest=2.5,
-                           brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3, noise_seed=1))
-    batch = InputBatch.from_profiles([p], sim.t_end)
+    profiles = [build_profile(dict(profile="sine", amplitude=a, rep_duration=1.0, reps=3, rest=2.5,
+                                   brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3,
+                                   noise_seed=seed)) for a, seed in ((1.0, 1), (1.3, 2))]
+    batch = InputBatch.from_profiles(profiles, sim.t_end)
     omega = run_batch(batch, dev, sim, BatchMetrics(batch.windows(), sim, dev.inertia), keep_omega=True)
-    ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
-    assert np.count_nonzero(ref.omega == 0.0) > 100
-    np.testing.assert_allclose(omega[:, 0], ref.omega, rtol=0, atol=1e-13)
+    for j, p in enumerate(profiles):
+        ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
+        assert np.count_nonzero(ref.omega == 0.0) > 100
+        np.testing.assert_array_equal(omega[:, j], ref.omega)
 
 
 def test_axle_losses_split_by_law():

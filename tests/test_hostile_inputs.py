@@ -2,14 +2,19 @@
 
 For every row: exit code 2, exactly one line on stderr (no traceback), the expected words in
 it, and no file left behind, neither in the output folder nor in the working folder (MuJoCo's
-MUJOCO_LOG.TXT included). The rows run two at a time (the machine has 2 cores).
+MUJOCO_LOG.TXT included). The table's rows run in processes forked from two runners that
+imported the package once (`forkrun`); the rows that need a fresh interpreter (the GL
+backend, the memory limit, the signals) start one each.
 """
 
+import json
 import os
 import resource
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -121,19 +126,38 @@ ROWS = [
 ]
 
 
-def _run(tmp_path_factory, argv, env_extra=None):
+def _clean_env(env_extra=None) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    env.update(env_extra or {})
+    return env
+
+
+def _prepare(tmp_path_factory, argv):
+    """A working folder with the input files, what it holds, and the full command line."""
     work = tmp_path_factory.mktemp("hostile")
     for name, text in FILES.items():
         (work / name).write_text(text)
-    before = set(os.listdir(work))
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
-    env.update(env_extra or {})
-    out = work / "out"
     needs_out = argv and argv[0] in ("simulate", "render", "study", "fit", "design")
-    args = [sys.executable, "-m", "flywheel_mj", *argv] + (["--out", str(out)] if needs_out else [])
-    proc = subprocess.run(args, cwd=work, env=env, capture_output=True, text=True, timeout=300)
-    left = sorted(set(os.listdir(work)) - before)
-    return proc, left
+    return work, set(os.listdir(work)), [*argv] + (["--out", str(work / "out")] if needs_out else [])
+
+
+def _run(tmp_path_factory, argv, env_extra=None):
+    """One input in a fresh interpreter."""
+    work, before, args = _prepare(tmp_path_factory, argv)
+    proc = subprocess.run([sys.executable, "-m", "flywheel_mj", *args], cwd=work,
+                          env=_clean_env(env_extra), capture_output=True, text=True, timeout=300)
+    return proc, sorted(set(os.listdir(work)) - before)
+
+
+def _run_forked(jobs):
+    """Inputs (work folder, argv) in processes forked from one runner (`forkrun`)."""
+    runner = Path(__file__).with_name("forkrun.py")
+    lines = "".join(json.dumps({"argv": a, "cwd": str(w)}) + "\n" for w, a in jobs)
+    proc = subprocess.run([sys.executable, str(runner)], input=lines, env=_clean_env(),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return [SimpleNamespace(returncode=r["code"], stderr=r["stderr"])
+            for r in map(json.loads, proc.stdout.splitlines())]
 
 
 def _assert_refused(proc, left, needle):
@@ -147,8 +171,15 @@ def _assert_refused(proc, left, needle):
 
 def test_at_least_sixty_hostile_inputs_each_exit_2_with_one_line_and_no_file(tmp_path_factory):
     assert len(ROWS) >= 60
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        results = list(pool.map(lambda row: _run(tmp_path_factory, row[0]), ROWS))
+    prepared = [_prepare(tmp_path_factory, argv) for argv, _ in ROWS]
+    jobs = [(work, args) for work, _, args in prepared]
+    with ThreadPoolExecutor(max_workers=2) as pool:       # two runners: the machine's 2 cores
+        halves = list(pool.map(_run_forked, (jobs[0::2], jobs[1::2])))
+    procs = [None] * len(jobs)
+    procs[0::2], procs[1::2] = halves
+    assert len(halves[0]) + len(halves[1]) == len(ROWS)
+    results = [(proc, sorted(set(os.listdir(work)) - before))
+               for proc, (work, before, _) in zip(procs, prepared)]
     failures = []
     for (argv, needle), (proc, left) in zip(ROWS, results):
         try:

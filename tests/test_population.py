@@ -13,7 +13,8 @@ from flywheel_mj.driver import simulate
 from flywheel_mj.metrics import session_metrics
 from flywheel_mj.params import USER_FORCE_RANGE, USER_TORQUE_RANGE, Device, ParameterError, Simulation
 from flywheel_mj.reference import solve
-from flywheel_mj.studies.fast import BatchMetrics, InputBatch, metric_row, run_batch
+from flywheel_mj.metrics import BatchMetrics, metric_columns, metric_row
+from flywheel_mj.studies.fast import InputBatch, run_batch
 from flywheel_mj.studies.parallel import SKETCH_ALPHA, Summary
 from flywheel_mj.studies.population import (PopulationSpec, disagreement_tolerance, load_population,
                                             reversals, run_bank, run_population, user_values)
@@ -54,17 +55,22 @@ def test_vectorized_inputs_equal_the_profiles():
     np.testing.assert_allclose(InputBatch.from_profiles(trap, 8.0)(t)[:, 2], trap[2](t), rtol=1e-14, atol=1e-15)
 
 
-def test_fast_path_is_the_exact_held_input_solution_with_stick_slip():
-    """Against the reference's exact zero-order-hold solver, through stops, sticking and
-    reversals (high friction, braking that turns the wheel back): round-off only."""
+def test_fast_path_steps_each_user_as_the_one_user_reference():
+    """Both take `HeldStep` (whose exactness `test_reference.py` checks against the
+    continuous solver on the staircase); here, users stepped together, each stopping,
+    sticking and reversing at its own steps (high friction, braking that turns the wheel
+    back, a different noise each), are each the one-user held reference bit for bit: the
+    batch's masks and scatters mix no users."""
     dev = Device(friction=0.3)
     sim = Simulation(t_end=12.0, input="held")
-    p = build_profile(dict(profile="sine", amplitude=1.0, rep_duration=1.0, reps=3, rest=2.5,
-                           brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3, noise_seed=1))
-    _, omega, _ = _fast([p], dev, sim)
-    ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
-    assert np.count_nonzero(ref.omega == 0.0) > 1000 and reversals(ref.omega) >= 2
-    np.testing.assert_allclose(omega[:, 0], ref.omega, rtol=0, atol=1e-13)
+    profiles = [build_profile(dict(profile="sine", amplitude=a, rep_duration=1.0, reps=3, rest=2.5,
+                                   brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3,
+                                   noise_seed=seed)) for a, seed in ((1.0, 1), (0.8, 2), (1.2, 3))]
+    _, omega, _ = _fast(profiles, dev, sim)
+    for j, p in enumerate(profiles):
+        ref = solve(dev, p, sim.times, input="held", dt=sim.dt)
+        assert np.count_nonzero(ref.omega == 0.0) > 1000 and reversals(ref.omega) >= 2
+        np.testing.assert_array_equal(omega[:, j], ref.omega)
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
@@ -83,7 +89,7 @@ def test_fast_path_agrees_with_mujoco_within_the_derived_tolerance(integrator):
         assert diff <= tol, (j, diff, tol)
         if integrator == "rk4" and j == 0:
             assert diff < 1e-10
-        ref = metric_row(session_metrics(traj), dev.inertia, 3)
+        ref = metric_row(session_metrics(traj), 3)
         np.testing.assert_allclose(rows[j], ref, rtol=20 * tol / np.abs(omega[:, j]).max(), atol=1e-9)
 
 
@@ -113,7 +119,7 @@ def test_mujoco_bank_equals_simulate():
         profiles = [build_profile(u) for u in group]
         _, _, rows = _fast(profiles, dev, sim, bank=True)
         for j, p in enumerate(profiles):
-            ref = metric_row(session_metrics(simulate(dev, p, sim)), dev.inertia, 3)
+            ref = metric_row(session_metrics(simulate(dev, p, sim)), 3)
             np.testing.assert_allclose(rows[j], ref, rtol=1e-10, atol=1e-10)
 
 
@@ -125,7 +131,7 @@ def test_fatigue_lowers_each_reps_peak_power_in_the_population():
     profiles = [build_profile(base), build_profile(dict(base, fatigue_per_rep=0.08)),
                 build_profile(dict(base, fatigue_rate=0.1, recovery_rate=0.02))]
     _, omega, rows = _fast(profiles, dev, sim)
-    peaks = rows[:, [BatchMetrics.columns(4).index(f"rep{r}_peak_power") for r in range(1, 5)]]
+    peaks = rows[:, [metric_columns(4).index(f"rep{r}_peak_power") for r in range(1, 5)]]
     starts = [int(round(s / sim.dt)) for s in (2.0 + 3.0 * np.arange(1, 4) + 2.0 * np.arange(0, 3))]
     assert np.all(omega[starts] == 0.0)
     np.testing.assert_allclose(peaks[0], peaks[0, 0], rtol=1e-12)

@@ -64,7 +64,12 @@ def test_the_summary_lists_this_runs_files_beside_an_older_clip(tmp_path):
     (out / "workout.mp4").write_bytes(b"an older run's clip")
     assert main(["simulate", "--set", "t_end=0.5", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    assert summary["files"] == ["summary.json", "trajectory.csv"]
+    assert not (out / "workout.png").exists()      # the figure only with --plot
+    assert main(["simulate", "--set", "t_end=0.5", "--plot", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["files"] == ["summary.json", "trajectory.csv", "workout.png"]
+    assert (out / "workout.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_json_has_null_for_non_finite_numbers_and_says_why(tmp_path):

@@ -23,10 +23,22 @@ from ..profiles import ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse
 
 _SERIES_RADIUS = 2.0   # |z| below which φ_n and the trigonometric remainders use series
 _N_TERMS = 30          # 2^30/30! ≈ 4e-24: series truncation far below round-off
+_FLOAT_HORNER = 4      # arrays up to this size evaluate the series on Python floats
 
 
-def _series(z: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
-    """Σ_j coeffs[j] z^j by Horner."""
+def horner(z: np.ndarray, coeffs) -> np.ndarray:
+    """Σ_j coeffs[j] z^j by Horner. A few values go through Python floats: the same
+    IEEE operations (a product, then a sum, each rounded), so the same bits, at a tenth of
+    the cost of NumPy's per-call overhead."""
+    z = np.asarray(z, dtype=float)
+    if z.size <= _FLOAT_HORNER:
+        values = []
+        for x in z.ravel().tolist():
+            acc = coeffs[-1]
+            for c in coeffs[-2::-1]:
+                acc = acc * x + c
+            values.append(acc)
+        return np.array(values, dtype=float).reshape(z.shape)
     out = np.full_like(z, coeffs[-1])
     for c in coeffs[-2::-1]:
         out = out * z + c
@@ -34,6 +46,7 @@ def _series(z: np.ndarray, coeffs: np.ndarray) -> np.ndarray:
 
 
 _INV_FACT = np.array([1.0 / math.factorial(j) for j in range(2 * _N_TERMS + 8)])
+_INV_FACT_LISTS = {n: _INV_FACT[n:n + _N_TERMS].tolist() for n in (1, 2, 3)}
 
 
 def phi(n: int, z) -> np.ndarray:
@@ -48,8 +61,10 @@ def phi(n: int, z) -> np.ndarray:
     if n not in (1, 2, 3):
         raise ValueError("phi: n must be 0, 1, 2 or 3")
     small = np.abs(z) < _SERIES_RADIUS
-    zs = np.where(small, z, 0.0)
-    out = _series(zs, _INV_FACT[n:n + _N_TERMS])
+    if not small.any():
+        out = np.zeros_like(z)                  # every value comes from the recursion below
+    else:
+        out = horner(np.where(small, z, 0.0), _INV_FACT_LISTS[n])
     if not small.all():
         zl = np.where(small, 1.0, z)
         big = np.expm1(zl) / zl
@@ -64,7 +79,7 @@ def _x_minus_sin(x: np.ndarray) -> np.ndarray:
     small = np.abs(x) < _SERIES_RADIUS
     xs = np.where(small, x, 0.0)
     coeffs = np.array([(-1.0) ** j * _INV_FACT[2 * j + 3] for j in range(_N_TERMS // 2)])
-    return np.where(small, xs ** 3 * _series(xs * xs, coeffs), x - np.sin(x))
+    return np.where(small, xs ** 3 * horner(xs * xs, coeffs), x - np.sin(x))
 
 
 def _cos_remainder(x: np.ndarray) -> np.ndarray:
@@ -72,7 +87,7 @@ def _cos_remainder(x: np.ndarray) -> np.ndarray:
     small = np.abs(x) < _SERIES_RADIUS
     xs = np.where(small, x, 0.0)
     coeffs = np.array([(-1.0) ** (j + 1) * _INV_FACT[2 * j + 4] for j in range(_N_TERMS // 2)])
-    return np.where(small, xs ** 4 * _series(xs * xs, coeffs), 1.0 - np.cos(x) - 0.5 * x * x)
+    return np.where(small, xs ** 4 * horner(xs * xs, coeffs), 1.0 - np.cos(x) - 0.5 * x * x)
 
 
 def _times(t) -> np.ndarray:
@@ -272,94 +287,29 @@ def forcing_pieces(profile, t_end: float):
     return pieces
 
 
-def _phi12(z: float):
-    """(φ1(z), φ2(z)) for a scalar z: series for |z| < 1, else from expm1."""
-    if abs(z) < 1.0:
-        term = total = 0.5
-        j = 2
-        while abs(term) > 1e-18 * abs(total):
-            j += 1
-            term *= z / j
-            total += term
-        return 1.0 + z * total, total
-    p1 = math.expm1(z) / z
-    return p1, (p1 - 1.0) / z
-
-
 def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction: float,
                     omega0: float = 0.0, drag: float = 0.0):
     """Exact stick-slip solution for a torque held constant over each step.
 
     tau: held torques τ_k (N m), shape (n,), τ_k acting on [k dt, (k+1) dt); dt in s.
-    Per step the torque is constant, so each slip stretch is `constant_torque` with
-    τ_k − τ_c sign ω; the wheel may stop inside a step (at the `stop_time`), then stick
-    (|τ_k| ≤ τ_c) or slip back. Returns (theta, omega, work, dissipated, n_events):
-    four arrays of shape (n + 1,) at t_k = k dt (rad, rad/s, J, J) and the number of
-    stick/slip switches. work = Σ τ_k Δθ exactly; dissipated = work − ΔK step by step
-    (exact, as the ODE holds exactly within each stretch). With a quadratic drag k =
-    `drag` > 0 (N m s²) each stretch is the Riccati form of `quadratic_drag.slip`.
+    Each step is `held_step.HeldStep` for one user: the slip stretches in closed form,
+    the wheel stopping inside a step (at the stop time), then sticking (|τ_k| ≤ τ_c) or
+    slipping back; with a quadratic drag k = `drag` > 0 (N m s²) each stretch is the
+    Riccati form of `quadratic_drag.slip`. Returns (theta, omega, work, dissipated,
+    n_events): four arrays of shape (n + 1,) at t_k = k dt (rad, rad/s, J, J) and the
+    number of stick/slip switches. work = Σ τ_k Δθ_k exactly; dissipated = work − ΔK step
+    by step (exact, as the ODE holds exactly within each stretch).
     """
-    I, tc = inertia, friction
-    stop, advance = (_drag_stretch if drag else _linear_stretch)(dt, inertia, damping, friction, drag)
-    signed = tc > 0.0 or drag > 0.0  # a stretch has a direction: split it where ω reaches 0
-    th, w, work, diss = 0.0, float(omega0), 0.0, 0.0
-    n = len(tau) + 1
-    TH, W, WK, DS = [0.0] * n, [w] * n, [0.0] * n, [0.0] * n
-    mode, n_events = None, 0
-    for j, tau_k in enumerate(np.asarray(tau, dtype=float).tolist()):
-        rem = dt
-        while True:
-            if w == 0.0 and abs(tau_k) <= tc:
-                n_events += tc > 0.0 and mode not in (None, 0.0)
-                mode = 0.0
-                break                                   # at rest for the rest of the step
-            s = math.copysign(1.0, w if w != 0.0 else tau_k) if signed else 0.0
-            n_events += tc > 0.0 and mode is not None and mode != s
-            mode = s
-            v = stop(w, tau_k, s) if signed else math.inf
-            if 0.0 < v < rem:                           # stops inside the step
-                dth = advance(w, tau_k, s, v)[0]
-                th, work = th + dth, work + tau_k * dth
-                diss += tau_k * dth + 0.5 * I * w * w
-                w, rem = 0.0, rem - v
-                continue
-            dth, w_new = advance(w, tau_k, s, rem)
-            th, work = th + dth, work + tau_k * dth
-            diss += tau_k * dth - 0.5 * I * (w_new * w_new - w * w)
-            w = w_new
-            break
-        TH[j + 1], W[j + 1], WK[j + 1], DS[j + 1] = th, w, work, diss
-    return np.asarray(TH), np.asarray(W), np.asarray(WK), np.asarray(DS), n_events
-
-
-def _linear_stretch(dt, inertia, damping, friction, drag):
-    """(stop, advance) of a slip stretch of I ω' = τ − bω − τ_c s: the stop time of
-    `stop_time` and (Δθ, ω) after t from the φ-forms (the full step's φ cached)."""
-    I, b, tc = inertia, damping, friction
-    kr = b / I
-    full = (math.exp(-kr * dt), *_phi12(-kr * dt))
-
-    def stop(w, tau_k, s):
-        return stop_time(inertia=I, damping=b, friction=tc, omega0=w, tau=tau_k)
-
-    def advance(w, tau_k, s, t):
-        e, p1, p2 = full if t == dt else (math.exp(-kr * t), *_phi12(-kr * t))
-        a = (tau_k - tc * s) / I
-        return w * t * p1 + a * t * t * p2, w * e + a * t * p1
-    return stop, advance
-
-
-def _drag_stretch(dt, inertia, damping, friction, drag):
-    """(stop, advance) with drag k > 0: y = s·ω obeys y' = c − βy − αy²
-    (`quadratic_drag.slip`)."""
-    from .quadratic_drag import slip, slip_stop
-    I, tc = inertia, friction
-    beta, alpha = damping / I, drag / I
-
-    def stop(w, tau_k, s):
-        return float(slip_stop(abs(w), (s * tau_k - tc) / I, beta, alpha))
-
-    def advance(w, tau_k, s, t):
-        Y, y = slip(t, abs(w), (s * tau_k - tc) / I, beta, alpha)
-        return s * float(Y), s * float(y)
-    return stop, advance
+    from .held_step import HeldStep
+    step = HeldStep(dt=dt, inertia=inertia, damping=damping, friction=friction, drag=drag)
+    taus = np.asarray(tau, dtype=float)
+    dth, W, first, last = step.run(omega0, taus)
+    n_events = 0
+    if friction > 0.0 and taus.size:
+        # a switch between steps (the mode a step starts in against the one before ends in)
+        # and one inside a step (a stop, then stick or slip back)
+        n_events = int(np.count_nonzero(first[1:] != last[:-1]) + np.count_nonzero(last != first))
+    TH = np.concatenate(([0.0], np.cumsum(dth)))
+    WK = np.concatenate(([0.0], np.cumsum(taus * dth)))
+    DS = np.concatenate(([0.0], np.cumsum(taus * dth - 0.5 * inertia * (W[1:] ** 2 - W[:-1] ** 2))))
+    return TH, W, WK, DS, n_events

@@ -28,37 +28,36 @@ from __future__ import annotations
 
 import numpy as np
 
-from .closed_form import phi
+from .closed_form import horner, phi
 
 _SMALL = 0.1   # |x| below which log1p(x)/x and (x − log1p x)/x² use their series
 _TERMS = 24    # 0.1^24/24: far below round-off
 
 
-def _series(x, coeffs):
-    out = np.full_like(x, coeffs[-1])
-    for a in coeffs[-2::-1]:
-        out = out * x + a
-    return out
+_L_COEFFS = [(-1.0) ** j / (j + 1) for j in range(_TERMS)]      # log1p(x)/x
+_M_COEFFS = [(-1.0) ** j / (j + 2) for j in range(_TERMS)]      # (x − log1p x)/x²
 
 
-_L_COEFFS = np.array([(-1.0) ** j / (j + 1) for j in range(_TERMS)])      # log1p(x)/x
-_M_COEFFS = np.array([(-1.0) ** j / (j + 2) for j in range(_TERMS)])      # (x − log1p x)/x²
+def _by_size(x, coeffs, large):
+    """The series where |x| < _SMALL, large(x) elsewhere; each part only where needed."""
+    x = np.asarray(x, dtype=float)
+    small = np.abs(x) < _SMALL
+    if small.all():
+        return horner(x, coeffs)
+    xl = np.where(small, 1.0, x)
+    if not small.any():
+        return large(xl)
+    return np.where(small, horner(np.where(small, x, 0.0), coeffs), large(xl))
 
 
 def _log1p_over(x):
     """log1p(x)/x, 1 at x = 0 (x > −1)."""
-    small = np.abs(x) < _SMALL
-    xs = np.where(small, x, 0.0)
-    xl = np.where(small, 1.0, x)
-    return np.where(small, _series(xs, _L_COEFFS), np.log1p(xl) / xl)
+    return _by_size(x, _L_COEFFS, lambda xl: np.log1p(xl) / xl)
 
 
 def _log1p_rest(x):
     """(x − log1p x)/x², ½ at x = 0 (x > −1)."""
-    small = np.abs(x) < _SMALL
-    xs = np.where(small, x, 0.0)
-    xl = np.where(small, 1.0, x)
-    return np.where(small, _series(xs, _M_COEFFS), (xl - np.log1p(xl)) / (xl * xl))
+    return _by_size(x, _M_COEFFS, lambda xl: (xl - np.log1p(xl)) / (xl * xl))
 
 
 def _parts(y0, c, beta, alpha):
@@ -81,20 +80,26 @@ def slip(t, y0, c, beta, alpha):
     """
     t = np.asarray(t, dtype=float)
     y0, c, beta, alpha, real, lam, y1, q, m = _parts(y0, c, beta, alpha)
+    shape = np.broadcast_shapes(t.shape, real.shape)
+    Y, y = np.zeros(shape), np.zeros(shape)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        # D ≥ 0: the Bernoulli form about the real root y1
-        P = t * phi(1, -lam * t)
-        x = alpha * (y0 - y1) * P
-        y_real = (y0 * np.exp(-lam * t) + (c + alpha * y1 * y0) * P) / (1.0 + x)
-        Y_real = (y0 * P * _log1p_over(x) + y1 * lam * t * t * phi(2, -lam * t)
-                  + (alpha * y1 * y0 - c + beta * y1) * P * P * _log1p_rest(x))
-        # D < 0: the tangent form
-        a = alpha * q * t
-        T = np.tan(a) / q
-        u0 = y0 + m
-        y_tan = (y0 - (q * q + m * u0) * T) / (1.0 + u0 * T)
-        Y_tan = (np.log1p(-2.0 * np.sin(0.5 * a) ** 2) + np.log1p(u0 * T)) / alpha - m * t
-    return np.where(real, Y_real, Y_tan), np.where(real, y_real, y_tan)
+        if real.any():
+            # D ≥ 0: the Bernoulli form about the real root y1
+            P = t * phi(1, -lam * t)
+            x = alpha * (y0 - y1) * P
+            y_real = (y0 * np.exp(-lam * t) + (c + alpha * y1 * y0) * P) / (1.0 + x)
+            Y_real = (y0 * P * _log1p_over(x) + y1 * lam * t * t * phi(2, -lam * t)
+                      + (alpha * y1 * y0 - c + beta * y1) * P * P * _log1p_rest(x))
+            Y, y = np.where(real, Y_real, Y), np.where(real, y_real, y)
+        if not real.all():
+            # D < 0: the tangent form
+            a = alpha * q * t
+            T = np.tan(a) / q
+            u0 = y0 + m
+            y_tan = (y0 - (q * q + m * u0) * T) / (1.0 + u0 * T)
+            Y_tan = (np.log1p(-2.0 * np.sin(0.5 * a) ** 2) + np.log1p(u0 * T)) / alpha - m * t
+            Y, y = np.where(real, Y, Y_tan), np.where(real, y, y_tan)
+    return Y, y
 
 
 def slip_stop(y0, c, beta, alpha):

@@ -6,19 +6,12 @@ across users (`InputBatch`), and optionally the force-velocity drive.
 
 Integration, held input (the population's convention, as ``input = "held"`` in the
 driver): over each step [t_k, t_k+1) the user torque τ_k is constant, τ_k = u(t_k) (with
-the drive, τ_k = u_k·max(0, 1 − ω_k/ω_max) while u_k > 0, from the state at t_k). With the
-friction sign s fixed the ODE I ω' = τ_k − bω − τ_c s is linear, and solved exactly:
-ω(t_k + r) = e^{−cr}·ω_k + r·φ1(−cr)·(τ_k − τ_c s)/I, c = b/I. The stick rule is applied
-inside each step: a slipping wheel whose solution changes sign within the step stops at
-the closed-form stop time t* = (I/b)·ln(1 + b|ω_k|/|τ_k − τ_c s|); it then sticks for the
-rest of the step if |τ_k| ≤ τ_c, else slips the other way for the rest (exactly); a stuck
-wheel (ω_k = 0) stays stuck while |τ_k| ≤ τ_c and slips in the direction of τ_k otherwise.
-So the result is the exact solution of the held-input stick-slip ODE (as
-`flywheel_mj.reference.solve(input="held")`) to round-off: ~1e-15 relative per step, the
-stop times to a few ulp. With a quadratic drag k > 0 each slip stretch is the
-Riccati equation of `flywheel_mj.reference.quadratic_drag`, solved exactly too. Metrics use the definitions of `flywheel_mj.metrics` (power
-τ_user(t_k)·ω_k, work Σ h·τ_k·(ω_k + ω_k+1)/2), so they equal `session_metrics` of a
-MuJoCo run of the same input to the integrators' agreement.
+the drive, τ_k = u_k·max(0, 1 − ω_k/ω_max) while u_k > 0, from the state at t_k), and the
+step is `flywheel_mj.reference.held_step.HeldStep`, the exact stick-slip step (with drag
+too) that the held reference (`flywheel_mj.reference.solve(input="held")`) takes for one
+user: the same code, so the fast path is the reference's solution of the same input.
+Metrics are `flywheel_mj.metrics.BatchMetrics` (power τ_user(t_k)·ω_k, work
+Σ h·τ_k·(ω_k + ω_k+1)/2), the definitions `session_metrics` applies to a MuJoCo run.
 """
 
 from __future__ import annotations
@@ -33,14 +26,8 @@ from ..effort import (FatigueState, ForceVelocity, Noisy, Tabulated, WithBraking
 from ..params import USER_TORQUE_RANGE, ParameterError, check_input_range
 from ..profiles import (ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse, constant_value,
                         sine_value, trapezoid_value)
-from ..reference.closed_form import phi
-from ..reference.quadratic_drag import slip, slip_stop
+from ..reference.held_step import HeldStep
 
-#: Metric columns (`BatchMetrics.columns`): per session, then per rep as rep{r}_{name}.
-SESSION_METRICS = ("work", "peak_power", "mean_power", "peak_omega", "final_omega", "peak_energy")
-REP_METRICS = ("peak_power", "mean_power", "energy", "peak_omega")
-UNITS = {"work": "J", "peak_power": "W", "mean_power": "W", "peak_omega": "rad/s",
-         "final_omega": "rad/s", "peak_energy": "J", "energy": "J"}
 #: Time samples evaluated and stepped per block: bounds memory at ~users × BLOCK × 8 B per array.
 BLOCK = 256
 
@@ -229,70 +216,11 @@ def drive_torque(u: np.ndarray, omega: np.ndarray, omega_max: np.ndarray | None)
     return np.where(u > 0.0, u * factor, u)
 
 
-class HeldStepper:
-    """One exact held-input step for a vector of users (device: I kg m², b N m s, τ_c N m,
-    drag k N m s²)."""
-
-    def __init__(self, device, dt: float):
-        self.inertia, self.damping, self.friction, self.dt = (
-            device.inertia, device.damping, device.friction, float(dt))
-        self.drag = device.drag
-        self.c = device.damping / device.inertia
-        self.decay = math.exp(-self.c * dt)
-        self.gain = dt * float(phi(1, -self.c * dt))
-
-    def __call__(self, w: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """ω_k+1 from ω_k (rad/s) and the held τ_k (N m), both (n,)."""
-        if self.drag:
-            return self._drag_step(w, tau)
-        I, tc = self.inertia, self.friction
-        if tc == 0.0:
-            return self.decay * w + self.gain * (tau / I)
-        moving = w != 0.0
-        s = np.where(moving, np.sign(w), np.sign(tau))
-        a = (tau - tc * s) / I
-        w1 = self.decay * w + self.gain * a
-        w1[~moving & (np.abs(tau) <= tc)] = 0.0          # stuck, stays stuck
-        cross = np.flatnonzero(moving & (s * w1 <= 0.0))
-        if cross.size:
-            w1[cross] = self._stop_inside(w[cross], tau[cross], s[cross])
-        return w1
-
-    def _stop_inside(self, w, tau, s):
-        """Users whose slip would reverse within the step: stop at t*, then stick or slip back."""
-        I, b, tc, h = self.inertia, self.damping, self.friction, self.dt
-        x = np.abs(w) / np.abs(tau - tc * s)
-        stop = I * x if b == 0.0 else I / b * np.log1p(b * x)
-        rest = np.clip(h - stop, 0.0, h)
-        back = np.sign(tau)
-        w_after = rest * phi(1, -self.c * rest) * (tau - tc * back) / I
-        return np.where((np.abs(tau) <= tc) | (stop >= h), 0.0, w_after)
-
-
-    def _drag_step(self, w, tau):
-        """With drag k > 0: the Riccati forms of `quadratic_drag.slip` per slip stretch, the
-        same stop-then-stick-or-slip-back rule as the linear step."""
-        I, tc, h = self.inertia, self.friction, self.dt
-        beta, alpha = self.damping / I, self.drag / I
-        s = np.where(w != 0.0, np.sign(w), np.sign(tau))
-        y0, c = np.abs(w), (s * tau - tc) / I
-        stop = slip_stop(y0, c, beta, alpha)
-        w1 = s * slip(h, y0, c, beta, alpha)[1]
-        w1[(w == 0.0) & (np.abs(tau) <= tc)] = 0.0      # at rest, stays at rest
-        inside = np.flatnonzero((w != 0.0) & (stop < h))
-        if inside.size:
-            t_i, back = tau[inside], np.sign(tau[inside])
-            rest = h - stop[inside]
-            again = slip(rest, 0.0, (np.abs(t_i) - tc) / I, beta, alpha)[1]
-            w1[inside] = np.where(np.abs(t_i) <= tc, 0.0, back * again)
-        return w1
-
-
 def run_batch(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = False):
     """Integrate every user of `batch` over sim's grid (held input), feeding `metrics`
-    (a `BatchMetrics`) block by block. Returns ω (n_steps + 1, n) if keep_omega, else None."""
+    (a `flywheel_mj.metrics.BatchMetrics`) block by block. Returns ω (n_steps + 1, n) if keep_omega, else None."""
     n, h = sim.n_steps, sim.dt
-    step = HeldStepper(device, h)
+    step = HeldStep.of(device, h)
     w = np.zeros(batch.n)
     kept = np.empty((n + 1, batch.n)) if keep_omega else None
     for ka in range(0, n, BLOCK):
@@ -304,82 +232,10 @@ def run_batch(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = Fal
         omega[0] = w
         for j in range(kb - ka):
             tau[j] = drive_torque(u[j], w, batch.omega_max)
-            w = step(w, tau[j])
+            w = step(w, tau[j]).omega
             omega[j + 1] = w
         tau[-1] = drive_torque(u[-1], w, batch.omega_max)
         metrics.update(ka, tau, omega)
         if kept is not None:
             kept[ka:kb + 1] = omega
     return kept
-
-
-class BatchMetrics:
-    """Per-user metrics accumulated block by block, as `flywheel_mj.metrics` defines them.
-
-    windows: (R, n, 2) rep windows (s); arrays fed by `update` are time-major (L + 1, n)
-    samples k = ka .. ka + L of τ_user (N m) and ω (rad/s), consecutive blocks sharing a sample.
-    """
-
-    def __init__(self, windows: np.ndarray, sim, inertia: float):
-        self.h, self.inertia = sim.dt, inertia
-        self.t = sim.times
-        start, end = windows[..., 0], np.minimum(windows[..., 1], self.t[-1])
-        last = self.t.size - 1
-        self.k0 = np.minimum(np.searchsorted(self.t, start - 1e-12, side="left"), last)
-        self.k1 = np.maximum(np.searchsorted(self.t, end + 1e-12, side="right") - 1, self.k0)
-        self.valid = start < self.t[-1]
-        reps, n = start.shape
-        self.rep_power = np.full((reps, n), -np.inf)
-        self.rep_omega = np.zeros((reps, n))
-        self.w0, self.w1 = np.zeros((reps, n)), np.zeros((reps, n))
-        self.power, self.omega_peak = np.full(n, -np.inf), np.zeros(n)
-        self.work, self.final = np.zeros(n), np.zeros(n)
-
-    def update(self, ka: int, tau: np.ndarray, omega: np.ndarray) -> None:
-        power = tau * omega
-        work = np.cumsum(np.concatenate((self.work[None, :], self.h * tau[:-1]
-                                         * (0.5 * (omega[1:] + omega[:-1])))), axis=0)
-        speed = np.abs(omega)
-        kk = np.arange(ka, ka + len(tau))[:, None]
-        for r in range(len(self.k0)):
-            if self.k0[r].min() >= ka + len(tau) or self.k1[r].max() < ka:
-                continue
-            inside = (kk >= self.k0[r]) & (kk <= self.k1[r])
-            self.rep_power[r] = np.maximum(self.rep_power[r], np.where(inside, power, -np.inf).max(axis=0))
-            self.rep_omega[r] = np.maximum(self.rep_omega[r], np.where(inside, speed, 0.0).max(axis=0))
-            for k, store in ((self.k0[r], self.w0[r]), (self.k1[r], self.w1[r])):
-                sel = np.flatnonzero((k >= ka) & (k < ka + len(tau)))
-                store[sel] = work[k[sel] - ka, sel]
-        self.power = np.maximum(self.power, power.max(axis=0))
-        self.omega_peak = np.maximum(self.omega_peak, speed.max(axis=0))
-        self.work, self.final = work[-1], omega[-1]
-
-    @staticmethod
-    def columns(reps: int) -> tuple:
-        return SESSION_METRICS + tuple(f"rep{r + 1}_{m}" for r in range(reps) for m in REP_METRICS)
-
-    def result(self) -> np.ndarray:
-        """(n, len(columns)) metrics; reps that start after the run are NaN."""
-        duration = self.t[-1] - self.t[0]
-        energy = self.w1 - self.w0
-        span = self.t[self.k1] - self.t[self.k0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            mean = np.where(span > 0, energy / span, 0.0)
-        session = [self.work, self.power, self.work / duration, self.omega_peak, self.final,
-                   0.5 * self.inertia * self.omega_peak**2]
-        reps = []
-        for r in range(len(self.k0)):
-            for col in (self.rep_power[r], mean[r], energy[r], self.rep_omega[r]):
-                reps.append(np.where(self.valid[r], col, np.nan))
-        return np.column_stack(session + reps)
-
-
-def metric_row(session, inertia: float, reps: int) -> np.ndarray:
-    """`BatchMetrics.columns(reps)` from a `flywheel_mj.metrics.SessionMetrics` (NaN for
-    missing reps): the same numbers a MuJoCo trajectory gives, for comparison."""
-    row = [session.work, session.peak_power, session.mean_power, session.peak_omega,
-           session.final_omega, 0.5 * inertia * session.peak_omega**2]
-    for r in range(reps):
-        rep = session.reps[r] if r < len(session.reps) else None
-        row += [np.nan] * 4 if rep is None else [rep.peak_power, rep.mean_power, rep.energy, rep.peak_omega]
-    return np.array(row, dtype=float)

@@ -37,8 +37,8 @@ from ..workout import build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
 from ..params import ParameterError, check_input_range, check_number
 from ..profiles import SEED_TORQUE
-from .fast import (BLOCK, REP_METRICS, SESSION_METRICS, BatchMetrics, InputBatch,
-                   drive_torque, metric_row, run_batch)
+from ..metrics import REP_METRICS, SESSION_METRICS, BatchMetrics, metric_columns, metric_row
+from .fast import BLOCK, InputBatch, drive_torque, run_batch
 from .parallel import Summary, ordered_map
 
 DISTRIBUTIONS = {"constant": ("value",), "uniform": ("low", "high"), "normal": ("mean", "std"),
@@ -350,7 +350,7 @@ def cross_check(config, spec: PopulationSpec, indices, run_rows: dict) -> dict:
     users = []
     for j, (index, profile) in enumerate(zip(indices, profiles)):
         traj = simulate(dev, profile, sim)
-        ref = metric_row(session_metrics(traj), dev.inertia, reps)
+        ref = metric_row(session_metrics(traj), reps)
         tol = disagreement_tolerance(dev, sim, tau_max=float(tau_max[j]), reversals=reversals(omega[:, j]),
                                      omega_peak=float(np.max(np.abs(omega[:, j]))))
         diff = float(np.max(np.abs(omega[:, j] - traj.omega)))
@@ -402,7 +402,7 @@ def run_population(config, spec: PopulationSpec, *, mujoco: bool = False, worker
     kept, summary, columns = {}, None, ()
     for task, (values, rows) in zip(tasks, ordered_map(run_chunk, tasks, workers=workers, scheduler=scheduler)):
         if summary is None:
-            columns = PERSON_COLUMNS if people else BatchMetrics.columns(
+            columns = PERSON_COLUMNS if people else metric_columns(
                 (rows.shape[1] - len(SESSION_METRICS)) // len(REP_METRICS))
             summary = Summary(columns)
         summary.add(rows)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..config import DEVICE_KEYS, build_config, config_tables, parse_assignment
 from ..params import Device, ParameterError, field_specs
-from .fast import REP_METRICS, SESSION_METRICS, BatchMetrics, metric_row
+from ..metrics import REP_METRICS, SESSION_METRICS, metric_columns, metric_row
 from .parallel import ordered_map
 from .ranges import parse_range
 
@@ -53,7 +53,7 @@ class SweepResult:
     keys: tuple            #: the swept keys (1 or 2)
     axes: tuple            #: their values, one array per key
     grid: np.ndarray       #: (P, len(keys)) swept values of each point, last key fastest
-    columns: tuple         #: metric columns (`fast.BatchMetrics.columns`)
+    columns: tuple         #: metric columns (`flywheel_mj.metrics.metric_columns`)
     rows: np.ndarray       #: (P, len(columns)) metrics, NaN for reps a point does not have
     inertia: np.ndarray    #: (P,) the device inertia of each point, kg m²
 
@@ -91,7 +91,7 @@ def run_point(config) -> tuple[np.ndarray, int]:
         from .population import person_row
         return person_row(traj), -1
     session = session_metrics(traj)
-    return metric_row(session, config.device.inertia, len(session.reps)), len(session.reps)
+    return metric_row(session, len(session.reps)), len(session.reps)
 
 
 def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, progress=None) -> SweepResult:
@@ -116,7 +116,7 @@ def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, p
     for i, row in enumerate(rows):
         table[i, :row.size] = row
     return SweepResult(tuple(k for k, _ in axes), tuple(v for _, v in axes),
-                       np.array([v for v, _ in points], dtype=float), BatchMetrics.columns(reps), table,
+                       np.array([v for v, _ in points], dtype=float), metric_columns(reps), table,
                        np.array([c.device.inertia for _, c in points]))
 
 
