@@ -418,27 +418,31 @@ class Report:
              "checks": [{**c.__dict__, "passed": c.passed} for c in r.checks]} for r in self.rows]}
 
 
-def _row_task(task) -> Row:
-    scn, integrator, input_mode, with_order, events = task
-    return run_row(scn, integrator, input_mode, with_order=with_order, events=events)
+def _scenario_task(task) -> list[Row]:
+    """Every integrator × input mode of one scenario in one process, so that its references
+    (one per input mode and dt, cached by `_reference`) are computed once."""
+    scn, with_order, events = task
+    return [run_row(scn, integrator, input_mode, with_order=with_order, events=events)
+            for integrator in INTEGRATORS for input_mode in INPUT_MODES]
 
 
 def run_validation(*, quick: bool = False, scenarios=SCENARIOS,
                    progress: Callable[[str], None] | None = None,
                    workers: int | None = 1) -> Report:
     """Run every scenario × integrator × input mode with events located, and those with
-    events again with the fixed step; `quick` skips the order runs. The rows run in
-    `workers` processes (None: one per core); the report does not depend on it."""
+    events again with the fixed step; `quick` skips the order runs. The scenarios run in
+    `workers` processes (None: one per core), the strap's (the costliest) first; the
+    report, in the order of `scenarios`, does not depend on it."""
     from .studies.parallel import ordered_map
     plan = [(scn, events) for scn in scenarios for events in EVENT_MODES
             if events == "locate" or not scn.smooth]
-    tasks = [(scn, integrator, input_mode, not quick, events) for scn, events in plan
-             for integrator in INTEGRATORS for input_mode in INPUT_MODES]
-    rows = []
-    for task, row in zip(tasks, ordered_map(_row_task, tasks, workers=workers)):
-        rows.append(row)
+    order = sorted(range(len(plan)), key=lambda i: plan[i][0].device.mode != "strap")
+    tasks = [(plan[i][0], not quick, plan[i][1]) for i in order]
+    done: dict[int, list[Row]] = {}
+    for count, (i, rows) in enumerate(zip(order, ordered_map(_scenario_task, tasks, workers=workers)), 1):
+        done[i] = rows
         if progress:
-            scn, integrator, input_mode, _, events = task
-            progress(f"validate: {len(rows)}/{len(tasks)} {scn.name}, {integrator}, {input_mode}, "
-                     f"events {events}")
+            scn, events = plan[i]
+            progress(f"validate: {count}/{len(plan)} scenarios ({scn.name}, events {events})")
+    rows = [row for i in range(len(plan)) for row in done[i]]
     return Report(rows)

@@ -30,17 +30,17 @@ def _best(argv: list[str], repeat: int, cwd: str) -> float:
 
 
 def _imports(argv: list[str], cwd: str) -> dict[str, float]:
-    """Cumulative import time (s) of each top-level package the process imports."""
+    """Import time (s) by package: each module's own time, summed over its top package."""
     proc = subprocess.run([sys.executable, "-X", "importtime", *argv], cwd=cwd, check=True,
                           capture_output=True, text=True)
     totals: dict[str, float] = collections.Counter()
     for line in proc.stderr.splitlines():
         if not line.startswith("import time:") or "|" not in line:
             continue
-        _, cumulative, raw = line.split("|")
-        top = raw.startswith(" ") and not raw.startswith("  ")   # nested imports are indented
-        if cumulative.strip().isdigit() and top:
-            totals[raw.strip().split(".")[0]] += int(cumulative) * 1e-6
+        own, _, name = (part.strip() for part in line.split("|"))
+        own = own.removeprefix("import time:").strip()
+        if own.isdigit():
+            totals[name.split(".")[0]] += int(own) * 1e-6
     return totals
 
 
