@@ -11,6 +11,7 @@ fails if any check misses.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -100,7 +101,31 @@ SCENARIOS = (
 
 @functools.lru_cache(maxsize=128)
 def _reference(scn: Scenario, input_mode: str, dt: float, times_n: int):
-    """The scenario's reference at dt (it depends on the input mode, not the integrator)."""
+    """The scenario's reference at dt (it depends on the input mode, not the integrator).
+    A continuous input's solution does not depend on the grid it is sampled on: where
+    this grid is every r-th point of the finest one the scenario needs, exactly, it is
+    taken from the solve on that one."""
+    fine = min(_grids(scn))
+    r = round(dt / fine)
+    if input_mode == "continuous" and r > 1 and abs(dt - r * fine) <= 1e-15 * dt:
+        sol = _solve_reference(scn, input_mode, fine, (times_n - 1) * r + 1)
+        if np.array_equal(sol.t[::r], np.arange(times_n) * dt):
+            n = sol.t.size
+            return dataclasses.replace(sol, **{
+                f.name: value[::r] for f in dataclasses.fields(sol)
+                if isinstance(value := getattr(sol, f.name), np.ndarray) and value.shape[:1] == (n,)})
+    return _solve_reference(scn, input_mode, dt, times_n)
+
+
+def _grids(scn: Scenario) -> tuple[float, ...]:
+    """The steps (s) the scenario's rows run at: DT and the convergence-order pairs."""
+    if scn.device.mode == "strap":
+        return (DT, *STRAP_ORDER_DT)
+    return (DT, *ORDER_DT["rk4"], *ORDER_DT["one-stage"])
+
+
+@functools.lru_cache(maxsize=128)
+def _solve_reference(scn: Scenario, input_mode: str, dt: float, times_n: int):
     from .reference import rigid_limit, rigid_torque_profile, solve, solve_strap
     t = np.arange(times_n) * dt
     dev = scn.device
@@ -419,10 +444,11 @@ class Report:
 
 
 def _scenario_task(task) -> list[Row]:
-    """Every integrator × input mode of one scenario in one process, so that its references
-    (one per input mode and dt, cached by `_reference`) are computed once."""
-    scn, with_order, events = task
+    """Every event mode × integrator × input mode of one scenario in one process, so that
+    its references (one per input mode and grid, cached by `_reference`) are computed once."""
+    scn, with_order = task
     return [run_row(scn, integrator, input_mode, with_order=with_order, events=events)
+            for events in EVENT_MODES if events == "locate" or not scn.smooth
             for integrator in INTEGRATORS for input_mode in INPUT_MODES]
 
 
@@ -434,15 +460,13 @@ def run_validation(*, quick: bool = False, scenarios=SCENARIOS,
     `workers` processes (None: one per core), the strap's (the costliest) first; the
     report, in the order of `scenarios`, does not depend on it."""
     from .studies.parallel import ordered_map
-    plan = [(scn, events) for scn in scenarios for events in EVENT_MODES
-            if events == "locate" or not scn.smooth]
-    order = sorted(range(len(plan)), key=lambda i: plan[i][0].device.mode != "strap")
-    tasks = [(plan[i][0], not quick, plan[i][1]) for i in order]
+    scenarios = list(scenarios)
+    order = sorted(range(len(scenarios)), key=lambda i: scenarios[i].device.mode != "strap")
+    tasks = [(scenarios[i], not quick) for i in order]
     done: dict[int, list[Row]] = {}
     for count, (i, rows) in enumerate(zip(order, ordered_map(_scenario_task, tasks, workers=workers)), 1):
         done[i] = rows
         if progress:
-            scn, events = plan[i]
-            progress(f"validate: {count}/{len(plan)} scenarios ({scn.name}, events {events})")
-    rows = [row for i in range(len(plan)) for row in done[i]]
+            progress(f"validate: {count}/{len(scenarios)} scenarios ({scenarios[i].name})")
+    rows = [row for i in range(len(scenarios)) for row in done[i]]
     return Report(rows)
