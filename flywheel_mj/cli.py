@@ -206,9 +206,14 @@ def _video_options(args, config) -> dict:
         args.camera = "front" if body == "none" else "body"
     if args.check and args.camera != "front":
         raise ParameterError("--check reads the wheel angle in the front camera's view: use --camera front")
-    return {"fmt": args.format, "camera": None if args.camera == "free" else args.camera,
-            "width": args.width, "height": args.height, "fps": args.fps,
-            **({"body": body} if body != "none" else {})}
+    video = {"fmt": args.format, "camera": None if args.camera == "free" else args.camera,
+             "width": args.width, "height": args.height, "fps": args.fps}
+    if body == "none":          # a bad clip option is refused before the run (a body's model
+        from .model import compile_model             # and camera are built with the clip)
+        from .render.video import check_video_options
+        check_video_options(compile_model(config.device), **video)
+        return video
+    return {**video, "body": body}
 
 
 class Terminated(BaseException):

@@ -2,7 +2,8 @@
 as the ``flywheel-mj`` command does (``import flywheel_mj`` itself has no side effects);
 and group the tests for pytest-xdist (``-n auto --dist loadgroup`` in pyproject.toml):
 a file's tests run in one worker, so its module fixtures run once, and every test of
-`validation_report` runs in the same worker, so `validate` runs once per session."""
+`validation_report` (of `demo_run`) runs in one worker, so `validate` (`demo`) runs once
+per session."""
 
 import pytest
 
@@ -19,7 +20,27 @@ def validation_report():
     return run_validation(workers=None)
 
 
+@pytest.fixture(scope="session")
+def demo_run(tmp_path_factory):
+    """`flywheel-mj demo` as the README's first command runs it: (its folder, what it
+    printed). Its clip is the seed workout at 640×480, 30 fps, with the overlay, which the
+    video tests read too."""
+    import contextlib
+    import io
+
+    from flywheel_mj.cli import main
+    out = tmp_path_factory.mktemp("demo") / "out"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(["demo", "--out", str(out)])
+    assert code == 0, printed.getvalue()[-2000:]
+    return out, printed.getvalue()
+
+
+SHARED = {"validation_report": "validate", "demo_run": "demo"}
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
-        group = "validate" if "validation_report" in item.fixturenames else item.nodeid.split("::")[0]
-        item.add_marker(pytest.mark.xdist_group(group))
+        groups = [g for name, g in SHARED.items() if name in item.fixturenames]
+        item.add_marker(pytest.mark.xdist_group(groups[0] if groups else item.nodeid.split("::")[0]))

@@ -11,9 +11,8 @@ import pytest
 from flywheel_mj.cli import main
 
 
-def test_demo_writes_the_seed_workout(tmp_path, capsys):
-    out = tmp_path / "out"
-    assert main(["demo", "--out", str(out)]) == 0
+def test_demo_writes_the_seed_workout(demo_run):
+    out, printed = demo_run
     assert sorted(p.name for p in out.iterdir()) == [
         "summary.json", "trajectory.csv", "workout.mp4", "workout.png"]
     with open(out / "trajectory.csv") as f:
@@ -29,7 +28,6 @@ def test_demo_writes_the_seed_workout(tmp_path, capsys):
     assert len(summary["session"]["reps"]) == 3
     assert summary["agreement_with_ode"]["max_rel_omega"] < 1e-5
     assert summary["video_check"]["passed"] and summary["video_check"]["max_error_deg"] <= 2.0
-    printed = capsys.readouterr().out
     assert "rep" in printed and "agreement with the ODE" in printed and "video check PASS" in printed
 
 

@@ -36,11 +36,10 @@ def seed():
 
 
 @pytest.fixture(scope="module")
-def seed_video(seed, tmp_path_factory):
-    """The seed clip as the package writes it: 640×480, 30 fps, MP4, with the overlay."""
-    path = tmp_path_factory.mktemp("video") / "seed.mp4"
-    write_video(seed, path, width=640, height=480, fps=30, progress=False)
-    return path
+def seed_video(demo_run):
+    """The seed clip as the package writes it: 640×480, 30 fps, MP4, with the overlay
+    (`flywheel-mj demo`'s, written once per session)."""
+    return demo_run[0] / "workout.mp4"
 
 
 def test_frames_are_not_blank_and_follow_the_wheel(seed):

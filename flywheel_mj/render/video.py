@@ -28,7 +28,7 @@ import numpy as np
 
 from ..errors import VideoError
 from ..params import ParameterError
-from .frames import check_fps, check_size, frame_times, iter_frames, model_for
+from .frames import camera_argument, check_fps, check_size, frame_times, iter_frames, model_for
 
 FORMATS = {".mp4": "mp4", ".gif": "gif"}
 CODECS = {"mp4": "h264", "gif": "gif"}
@@ -144,6 +144,23 @@ def _temporary(path: Path, suffix: str) -> Path:
     return Path(name)
 
 
+def check_video_options(model, *, fmt: str, camera, width, height, fps) -> tuple[int, int]:
+    """Check a clip's camera, size (px) and frame rate (frames/s) against `model`, before
+    anything is simulated or rendered; return (width, height).
+
+    Raises:
+      ParameterError: an unknown camera, a size beyond the offscreen buffer (or odd for
+        MP4), an fps outside (0, 1000].
+    """
+    width, height = check_size(model, width, height)
+    check_fps(fps)
+    camera_argument(model, camera)
+    if fmt == "mp4" and (width % 2 or height % 2):
+        raise ParameterError(
+            f"width and height must be even for MP4 (H.264 yuv420p; got {width}×{height})")
+    return width, height
+
+
 def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "front",
                 width: int = 640, height: int = 480, fps: float = 30, overlay: bool = True,
                 curves: bool = True, progress: bool | Callable[[int, int], None] = True,
@@ -184,11 +201,8 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         from ..body.render import body_model, exercise_for
         model = body_model(exercise_for(traj, str(body)))
     model = model_for(traj, model)
-    width, height = check_size(model, width, height)
-    check_fps(fps)
-    if fmt == "mp4" and (width % 2 or height % 2):
-        raise ParameterError(
-            f"width and height must be even for MP4 (H.264 yuv420p; got {width}×{height})")
+    width, height = check_video_options(model, fmt=fmt, camera=camera, width=width,
+                                        height=height, fps=fps)
     if not (isinstance(progress, bool) or callable(progress)):
         raise ParameterError(f"progress must be True, False or a callable (got {progress!r})")
     if preset not in PRESETS:
