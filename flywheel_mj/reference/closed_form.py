@@ -303,13 +303,19 @@ def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction:
     from .held_step import HeldStep
     step = HeldStep(dt=dt, inertia=inertia, damping=damping, friction=friction, drag=drag)
     taus = np.asarray(tau, dtype=float)
-    dth, W, first, last = step.run(omega0, taus)
+    return held_columns(inertia, friction, taus, *step.run(omega0, taus))
+
+
+def held_columns(inertia: float, friction: float, taus, dth, omega, first, last):
+    """(theta, omega, work, dissipated, n_events) of held steps: the torques τ_k (N m),
+    each step's Δθ_k (rad), ω at the steps' ends (n + 1,) and the slip directions each
+    step starts and ends in (`held_step.Step`); work = Σ τ_k Δθ_k, dissipated = work − ΔK."""
     n_events = 0
-    if friction > 0.0 and taus.size:
+    if friction > 0.0 and len(taus):
         # a switch between steps (the mode a step starts in against the one before ends in)
         # and one inside a step (a stop, then stick or slip back)
         n_events = int(np.count_nonzero(first[1:] != last[:-1]) + np.count_nonzero(last != first))
     TH = np.concatenate(([0.0], np.cumsum(dth)))
     WK = np.concatenate(([0.0], np.cumsum(taus * dth)))
-    DS = np.concatenate(([0.0], np.cumsum(taus * dth - 0.5 * inertia * (W[1:] ** 2 - W[:-1] ** 2))))
-    return TH, W, WK, DS, n_events
+    DS = np.concatenate(([0.0], np.cumsum(taus * dth - 0.5 * inertia * (omega[1:] ** 2 - omega[:-1] ** 2))))
+    return TH, omega, WK, DS, n_events

@@ -23,7 +23,7 @@ from typing import TypeGuard
 import numpy as np
 
 from ..errors import ParameterError, ReferenceFailed
-from .closed_form import forced_response, forcing_pieces, stop_time, zero_order_hold
+from .closed_form import forced_response, forcing_pieces, held_columns, stop_time, zero_order_hold
 
 INPUTS = ("continuous", "held")
 METHODS = ("auto", "closed_form", "numeric")
@@ -401,7 +401,7 @@ def _solve_held(dev, profile, t_eval, dt, w0):
         raise ParameterError(f"t_eval must lie on the grid k*dt for input = held (dt = {dt:g} s)")
     k_idx = k_idx.astype(np.int64)
     if hasattr(profile, "torque_at"):
-        cols, taus, n_events = _held_closed_loop(dev, profile, int(k_idx[-1]), dt, w0)
+        (*cols, n_events), taus = _held_closed_loop(dev, profile, int(k_idx[-1]), dt, w0)
     else:
         taus = profile_values(profile, np.arange(int(k_idx[-1]) + 1) * dt)
         *cols, n_events = zero_order_hold(taus[:-1], dt=dt, inertia=dev.inertia, damping=dev.damping,
@@ -415,18 +415,17 @@ def _solve_held(dev, profile, t_eval, dt, w0):
 
 def _held_closed_loop(dev, drive, n, dt, w0):
     """Held input for a drive that depends on ω: τ_k = drive.torque_at(t_k, ω_k), each step
-    solved exactly (stick-slip included) from the state the previous step left."""
-    theta, omega, work, diss = (np.zeros(n + 1) for _ in range(4))
+    the exact `HeldStep` (stick-slip included) from the state the previous step left."""
+    from .held_step import HeldStep
+    step = HeldStep.of(dev, dt)
+    omega, dth, first, last = np.zeros(n + 1), np.zeros(n), np.zeros(n), np.zeros(n)
     omega[0] = w0
     taus = np.zeros(n + 1)
-    n_events = 0
+    w = np.array([float(w0)])
     for k in range(n):
         taus[k] = float(drive.torque_at(k * dt, omega[k]))
-        th, w, wk, ds, ev = zero_order_hold(taus[k:k + 1], dt=dt, inertia=dev.inertia,
-                                            damping=dev.damping, friction=dev.friction,
-                                            omega0=omega[k], drag=dev.drag)
-        theta[k + 1], omega[k + 1] = theta[k] + th[-1], w[-1]
-        work[k + 1], diss[k + 1] = work[k] + wk[-1], diss[k] + ds[-1]
-        n_events += ev
+        st = step(w, taus[k:k + 1])
+        w = st.omega
+        omega[k + 1], dth[k], first[k], last[k] = w[0], st.dtheta[0], st.first[0], st.last[0]
     taus[n] = float(drive.torque_at(n * dt, omega[n]))
-    return (theta, omega, work, diss), taus, n_events
+    return held_columns(dev.inertia, dev.friction, taus[:-1], dth, omega, first, last), taus
