@@ -142,12 +142,15 @@ class HeldStep:
         dth, w1 = self.stretch(h, w, tau, s)
         first = np.where(rest, 0.0, s)
         dth, w1, last = np.where(rest, 0.0, dth), np.where(rest, 0.0, w1), first.copy()
-        if moving.any():
-            t_stop = self.stop(w, tau, s)
-            inside = np.flatnonzero(moving & (t_stop > 0.0) & (t_stop < h))
+        # who may stop inside: with drag, any moving wheel; without, one whose full-step ω
+        # does not keep its sign (ω is monotone along a linear stretch)
+        maybe = np.flatnonzero(moving if self.drag else moving & (s * w1 <= 0.0))
+        if maybe.size:
+            t_stop = self.stop(w[maybe], tau[maybe], s[maybe])
+            keep = (t_stop > 0.0) & (t_stop < h)
+            inside, stop = maybe[keep], t_stop[keep]
             if inside.size:
                 wi, ti, si = w[inside], tau[inside], s[inside]
-                stop = t_stop[inside]
                 dth1 = self.stretch(stop, wi, ti, si)[0]
                 back = np.sign(ti)
                 dth2, w2 = self.stretch(h - stop, np.zeros_like(wi), ti, back)
