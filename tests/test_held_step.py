@@ -33,6 +33,8 @@ def _linear(t, w, tau, s):
 def test_each_user_of_a_batch_is_that_user_stepped_alone(drag):
     step = HeldStep(dt=H, inertia=I, damping=B, friction=TC, drag=drag)
     both = step(W0, TAU)
+    # the population's form (ω alone) is the same step
+    np.testing.assert_array_equal(step(W0, TAU, angle=False).omega, both.omega)
     for j in range(W0.size):
         alone = step(W0[j:j + 1], TAU[j:j + 1])
         for name in both._fields:

@@ -45,10 +45,17 @@ class Step(NamedTuple):
     """One step of n users, each (n,): the angle turned (rad), ω at the step's end (rad/s),
     the slip direction the step starts in and the one it ends in (±1, or 0 at rest)."""
 
-    dtheta: np.ndarray
+    dtheta: np.ndarray | None
     omega: np.ndarray
     first: np.ndarray
     last: np.ndarray
+
+    @property
+    def angle(self) -> np.ndarray:
+        """Δθ (rad) of a step taken with ``angle=True`` (the default)."""
+        if self.dtheta is None:
+            raise ValueError("this step was taken with angle=False")
+        return self.dtheta
 
 
 class HeldStep:
@@ -71,8 +78,9 @@ class HeldStep:
         return cls(dt=dt, inertia=device.inertia, damping=device.damping,
                    friction=device.friction, drag=device.drag)
 
-    def stretch(self, t, w, tau, s) -> tuple[np.ndarray, np.ndarray]:
-        """(Δθ rad, ω rad/s) after t (s) of slip in direction s from ω = w under τ (N m)."""
+    def stretch(self, t, w, tau, s, *, angle: bool = True):
+        """(Δθ rad, ω rad/s) after t (s) of slip in direction s from ω = w under τ (N m);
+        Δθ None without `angle` (a full linear step only)."""
         I, tc = self.inertia, self.friction
         if self.drag:
             Y, y = slip(t, s * w, (s * tau - tc) / I, self.c, self.drag / I)
@@ -80,7 +88,7 @@ class HeldStep:
         a = (tau - tc * s) / I
         if np.ndim(t) == 0 and t == self.dt:
             e, p1, p2 = self._full
-            return w * t * p1 + a * t * t * p2, w * e + a * t * p1
+            return (w * t * p1 + a * t * t * p2) if angle else None, w * e + a * t * p1
         z = -self.c * np.asarray(t, dtype=float)
         ez, q1, q2 = np.exp(z), phi(1, z), phi(2, z)
         return w * t * q1 + a * t * t * q2, w * ez + a * t * q1
@@ -111,7 +119,7 @@ class HeldStep:
             st = self(starts, block[:starts.size])
             ok = np.flatnonzero(starts[1:] != st.omega[:-1])
             m = int(ok[0]) + 1 if ok.size else starts.size   # steps whose start was right
-            dth[k:k + m], omega[k + 1:k + m + 1] = st.dtheta[:m], st.omega[:m]
+            dth[k:k + m], omega[k + 1:k + m + 1] = st.angle[:m], st.omega[:m]
             first[k:k + m], last[k:k + m] = st.first[:m], st.last[:m]
             k, w = k + m, float(st.omega[m - 1])
         return dth, omega, first, last
@@ -128,23 +136,34 @@ class HeldStep:
         # the full-step stretch's ω in the same operations, on floats: a guess, checked
         return np.fromiter(accumulate(ah, lambda v, x: v * e + x * p1, initial=w), float, block.size)
 
-    def __call__(self, w: np.ndarray, tau: np.ndarray) -> Step:
-        """The step from ω_k = w (rad/s) under the held τ_k = tau (N m), both (n,)."""
+    def __call__(self, w: np.ndarray, tau: np.ndarray, *, angle: bool = True) -> Step:
+        """The step from ω_k = w (rad/s) under the held τ_k = tau (N m), both (n,); without
+        `angle` the full step's Δθ is not formed (`Step.dtheta` is None: a population
+        needs ω alone)."""
         w, tau = np.asarray(w, dtype=float), np.asarray(tau, dtype=float)
         if not self.signed:
             zero = np.zeros_like(w)
-            dth, w1 = self.stretch(self.dt, w, tau, zero)
+            dth, w1 = self.stretch(self.dt, w, tau, zero, angle=angle)
             return Step(dth, w1, zero, zero)
         h, tc = self.dt, self.friction
-        moving = w != 0.0
-        rest = ~moving & (np.abs(tau) <= tc)             # at rest, stays at rest
-        s = np.where(moving, np.sign(w), np.sign(tau))
-        dth, w1 = self.stretch(h, w, tau, s)
-        first = np.where(rest, 0.0, s)
-        dth, w1, last = np.where(rest, 0.0, dth), np.where(rest, 0.0, w1), first.copy()
+        s = np.sign(w)
+        still = s == 0.0
+        any_still = bool(still.any())
+        if any_still:
+            s = np.where(still, np.sign(tau), s)
+        dth, w1 = self.stretch(h, w, tau, s, angle=angle)
+        first = s
+        if any_still:
+            rest = still & (np.abs(tau) <= tc)           # at rest, stays at rest
+            if rest.any():
+                first = np.where(rest, 0.0, s)
+                w1[rest] = 0.0
+                if dth is not None:
+                    dth[rest] = 0.0
         # who may stop inside: with drag, any moving wheel; without, one whose full-step ω
         # does not keep its sign (ω is monotone along a linear stretch)
-        maybe = np.flatnonzero(moving if self.drag else moving & (s * w1 <= 0.0))
+        maybe = np.flatnonzero(~still if self.drag else (s * w1 <= 0.0) & ~still)
+        last = first
         if maybe.size:
             t_stop = self.stop(w[maybe], tau[maybe], s[maybe])
             keep = (t_stop > 0.0) & (t_stop < h)
@@ -155,7 +174,9 @@ class HeldStep:
                 back = np.sign(ti)
                 dth2, w2 = self.stretch(h - stop, np.zeros_like(wi), ti, back)
                 sticks = np.abs(ti) <= tc
-                dth[inside] = dth1 + np.where(sticks, 0.0, dth2)
+                if dth is not None:
+                    dth[inside] = dth1 + np.where(sticks, 0.0, dth2)
                 w1[inside] = np.where(sticks, 0.0, w2)
+                last = first.copy()
                 last[inside] = np.where(sticks, 0.0, back)
         return Step(dth, w1, first, last)

@@ -426,6 +426,6 @@ def _held_closed_loop(dev, drive, n, dt, w0):
         taus[k] = float(drive.torque_at(k * dt, omega[k]))
         st = step(w, taus[k:k + 1])
         w = st.omega
-        omega[k + 1], dth[k], first[k], last[k] = w[0], st.dtheta[0], st.first[0], st.last[0]
+        omega[k + 1], dth[k], first[k], last[k] = w[0], st.angle[0], st.first[0], st.last[0]
     taus[n] = float(drive.torque_at(n * dt, omega[n]))
     return held_columns(dev.inertia, dev.friction, taus[:-1], dth, omega, first, last), taus

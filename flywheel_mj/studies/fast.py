@@ -232,7 +232,7 @@ def run_batch(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = Fal
         omega[0] = w
         for j in range(kb - ka):
             tau[j] = drive_torque(u[j], w, batch.omega_max)
-            w = step(w, tau[j]).omega
+            w = step(w, tau[j], angle=False).omega
             omega[j + 1] = w
         tau[-1] = drive_torque(u[-1], w, batch.omega_max)
         metrics.update(ka, tau, omega)
