@@ -159,11 +159,11 @@ class WindowMetrics:
     |ω| (rad/s) and the cumulative impulse (N m s or N s); consecutive blocks may share a
     sample. The results are (R, n) arrays: energy = W(k1) − W(k0), mean power = energy
     over the window's span t(k1) − t(k0) (0 for a one-sample window), the peak power's
-    first sample `k_peak`.
+    first sample `k_peak` (tracked with `peak_times`, which costs an argmax per block).
     """
 
-    def __init__(self, t: np.ndarray, start, end):
-        self.t = t
+    def __init__(self, t: np.ndarray, start, end, *, peak_times: bool = True):
+        self.t, self.peak_times = t, peak_times     # without peak_times, k_peak stays 0
         self.k0, self.k1 = window_bounds(t, start, end)
         shape = self.k0.shape
         self.peak_power, self.k_peak = np.full(shape, -np.inf), np.zeros(shape, dtype=int)
@@ -179,15 +179,21 @@ class WindowMetrics:
             if lo > hi:
                 continue
             rows = slice(lo - ka, hi - ka + 1)
-            kk = np.arange(lo, hi + 1)[:, None]
-            inside = (kk >= k0) & (kk <= k1)
-            p = np.where(inside, power[rows], -np.inf)
-            j = np.argmax(p, axis=0)
-            best = p[j, users]
-            better = best > self.peak_power[r]          # strict: the first peak is kept
-            self.peak_power[r] = np.where(better, best, self.peak_power[r])
-            self.k_peak[r] = np.where(better, lo + j, self.k_peak[r])
-            self.peak_omega[r] = np.maximum(self.peak_omega[r], np.where(inside, speed[rows], 0.0).max(axis=0))
+            if int(k0.max()) <= lo and int(k1.min()) >= hi:   # rows lo..hi: inside for all
+                p, sp = power[rows], speed[rows]
+            else:
+                kk = np.arange(lo, hi + 1)[:, None]
+                inside = (kk >= k0) & (kk <= k1)
+                p, sp = np.where(inside, power[rows], -np.inf), np.where(inside, speed[rows], 0.0)
+            if self.peak_times:
+                j = np.argmax(p, axis=0)
+                best = p[j, users]
+                better = best > self.peak_power[r]      # strict: the first peak is kept
+                self.peak_power[r] = np.where(better, best, self.peak_power[r])
+                self.k_peak[r] = np.where(better, lo + j, self.k_peak[r])
+            else:
+                np.maximum(self.peak_power[r], p.max(axis=0), out=self.peak_power[r])
+            np.maximum(self.peak_omega[r], sp.max(axis=0), out=self.peak_omega[r])
             for k, (w_store, i_store) in ((k0, (self.work0, self.impulse0)), (k1, (self.work1, self.impulse1))):
                 sel = np.flatnonzero((k >= ka) & (k <= kb))
                 w_store[r, sel] = work[k[sel] - ka, sel]
@@ -262,7 +268,7 @@ class BatchMetrics:
         start = np.concatenate((windows[..., 0], whole[0]))
         end = np.concatenate((windows[..., 1], whole[1]))
         self.valid = windows[..., 0] < self.t[-1]
-        self.windows = WindowMetrics(self.t, start, end)
+        self.windows = WindowMetrics(self.t, start, end, peak_times=False)
         self.work, self.final = np.zeros(n), np.zeros(n)
 
     def update(self, ka: int, tau: np.ndarray, omega: np.ndarray) -> None:

@@ -65,8 +65,14 @@ def test_streamed_blocks_equal_one_block_bit_for_bit():
     for ka, kb in zip(edges[:-1], edges[1:]):
         sl = slice(ka, kb + 1)
         parts.update(ka, power[sl], work[sl], speed[sl], impulse[sl])
+    lean = WindowMetrics(t, start, end, peak_times=False)     # the population's form
+    for ka, kb in zip(edges[:-1], edges[1:]):
+        sl = slice(ka, kb + 1)
+        lean.update(ka, power[sl], work[sl], speed[sl], impulse[sl])
     for name in ("peak_power", "k_peak", "peak_omega", "energy", "mean_power", "impulse"):
         np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
+        if name != "k_peak":
+            np.testing.assert_array_equal(getattr(lean, name), getattr(whole, name), err_msg=name)
     # and the definitions themselves, user by user, with plain NumPy
     for r in range(3):
         for i in range(n):
