@@ -102,6 +102,10 @@ SEARCH_RANGE = 100.0
 #: The least-squares search stops when a step moves the estimate by about this many of
 #: its standard errors or less (see `fit_strap`).
 STEP_TOL = 0.02
+#: The same for the first pass, which only sets the channels' weights (their residual RMS:
+#: on the seed pull with three channels the weights moved by 0.06% against STEP_TOL's, the
+#: estimates by 7e-5 standard errors, for half the solves)
+WEIGHTS_STEP_TOL = 0.2
 
 
 @dataclass(frozen=True, eq=False)
@@ -463,9 +467,10 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
     # stop when a step lowers the cost by less than STEP_TOL² / dof of itself: with s² =
     # cost / dof, a step of STEP_TOL standard errors (each solve of a long trace costs
     # seconds: no further steps that move the estimate by less than that)
-    ftol = max(STEP_TOL ** 2 / max(n * len(chans) - len(names), 1), 1e-15)
+    dof_res = max(n * len(chans) - len(names), 1)
 
-    def solve_ls(start, sig):
+    def solve_ls(start, sig, step_tol=STEP_TOL):
+        ftol = max(step_tol ** 2 / dof_res, 1e-15)
         return optimize.least_squares(residual, start, args=(sig,), jac="2-point", bounds=(lo, hi),
                                       x_scale=scale, method="trf", diff_step=1e-6, xtol=1e-12,
                                       ftol=ftol, gtol=1e-12, max_nfev=max_nfev)
@@ -474,7 +479,7 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
         # first weights: each channel's noise from its own samples (no model needed), then
         # the residual RMS at that optimum, and the fit proper from there
         sigma = {c: noise_level(y[c]) for c in chans}
-        res = solve_ls(x0, sigma)
+        res = solve_ls(x0, sigma, WEIGHTS_STEP_TOL)
         nfev += res.nfev
         pred = model(res.x)
         sigma = {c: max(float(np.sqrt(np.mean((pred[c] - y[c]) ** 2))), 1e-12 * max(np.ptp(y[c]), 1e-300))
