@@ -33,7 +33,8 @@ second differences), then the RMS of its residuals at that fit, and the fit is
 repeated once from there (generalised least squares with estimated variances). With
 one channel the weight does not change the estimate. The search stops when a step
 lowers the cost by less than STEP_TOL²/dof of itself, i.e. moves the estimate by about
-STEP_TOL = 0.02 standard errors; the Gauss-Newton step left at the end is reported
+STEP_TOL = 0.02 standard errors (the first pass, which only sets the weights, at
+WEIGHTS_STEP_TOL = 0.2); the Gauss-Newton step left at the end is reported
 (`gauss_newton_step_in_stderr`). Cost: one `solve_strap` per residual evaluation and
 p more per Jacobian: about 1 s per solve for 8001 samples; a full 8 s strap workout at
 1 kHz (three channels, k and c) takes ~45 s. A direction the data do not fix (ω only, a
