@@ -511,6 +511,8 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
     se_all = np.sqrt(np.maximum(np.diag(cov), 0.0))
     gn_ratio = float(np.max(np.abs(step) / np.where(se_all > 0, se_all, np.inf)))
     dev_fit = model.device(x)
+    from ..reference.strap_closed_form import damped_frequency, damping_ratio
+    ringing_hz = float(damped_frequency(dev_fit) / (2 * math.pi))
     estimates, values = {}, {}
     for i, n_ in enumerate(names):
         unit = STRAP_PARAMS[n_]
@@ -519,6 +521,18 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
         reason = lin.refusal(names, i)
         if reason:
             pass
+        elif (n_ in ("strap_stiffness", "strap_damping") and "x" not in chans
+              and ringing_hz > 0.5 * trace.sampling_rate):
+            # no statistics can make up for it: between such samples the tension is the
+            # quasi-static F − m a, and the wheel sees the strap through it, whatever k and c
+            # are; what is left of the ringing is aliased, and an interval computed from it
+            # depends on the ODE solver's last digits (a first step changed: k = 9e3 ± 1e3
+            # N/m for a true 2e4 at 25 Hz). The handle position x would carry k in the
+            # stretch T/k instead.
+            reason = (f"not identifiable from this trace ({', '.join(chans)}): the fitted strap rings "
+                      f"at {ringing_hz:.3g} Hz, above the samples' Nyquist frequency "
+                      f"{0.5 * trace.sampling_rate:.3g} Hz, so they see the quasi-static tension "
+                      f"F - m a whatever k and c are ({x[i]:.3g} {unit} at the least-squares optimum)")
         elif not hw <= max_rel_halfwidth * abs(x[i]):
             why = width_reason(x[i], hw, scale[i], confidence)
             reason = (f"not identifiable from this trace ({', '.join(chans)}): {why} "
@@ -552,13 +566,12 @@ def fit_strap(trace: Trace, *, params=DEFAULT_STRAP_PARAMS, base: Device = Devic
     sol = model.solution(x)
     kinds = [kind for _, kind in sol.events]
     turns = [te for te, kind in sol.events if kind == "turnaround"]
-    from ..reference.strap_closed_form import damped_frequency, damping_ratio
     extra = {"optimizer": res.message, "weighting_passes": passes,
              "gauss_newton_step_in_stderr": gn_ratio, "first_guess_method": method,
              "n_solves": model.n_solves, "strap_model": base.strap_model,
              "initial_state": {k.rstrip("0"): v for k, v in init.items()},
              "sampling_rate_hz": trace.sampling_rate,
-             "ringing_frequency_hz": float(damped_frequency(dev_fit) / (2 * math.pi)),
+             "ringing_frequency_hz": ringing_hz,
              "damping_ratio": float(damping_ratio(dev_fit)),
              "events_in_fitted_model": {k: kinds.count(k) for k in dict.fromkeys(kinds)},
              "first_turnaround_s": float(turns[0]) if turns else None,

@@ -402,8 +402,12 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
         start = A @ y0 + e0
         if (start < 0.0).any():                          # not on the phase's side: leave now
             return t0, y0.copy(), kinds[int(np.argmin(start))], 0
+    # first try the whole stretch (at most max_step): a held input's step is one phase,
+    # which one DOP853 step covers, and the solver's own start-up guess costs an evaluation
+    # and norms per phase; a long stretch shrinks it by the error control as ever
+    first = min(t_bound - t0, P.max_step)
     solver = DOP853(_make_rhs(P, ph, force), t0, y0, t_bound, rtol=rtol, atol=atol,
-                    max_step=P.max_step)
+                    max_step=P.max_step, first_step=first if first > 0.0 else None)
     while True:
         solver.step()
         if solver.status == "failed":
