@@ -42,5 +42,7 @@ SHARED = {"validation_report": "validate", "demo_run": "demo"}
 
 def pytest_collection_modifyitems(config, items):
     for item in items:
+        if item.get_closest_marker("xdist_group") is not None:   # the test names its group
+            continue
         groups = [g for name, g in SHARED.items() if name in item.fixturenames]
         item.add_marker(pytest.mark.xdist_group(groups[0] if groups else item.nodeid.split("::")[0]))

@@ -27,6 +27,7 @@ def _gl_available() -> str | None:
     return None
 
 
+@pytest.mark.xdist_group("local-ports")   # not beside the Dask cluster: both take ports
 def test_notebook_executes_headless_without_error():
     reason = _gl_available()
     if reason is not None:
