@@ -35,10 +35,6 @@ PHASES = ("concentric", "eccentric", "rest")  #: order of the one-hot ``phase`` 
 _EPS = 1e-6  # s: physics time accumulates round-off; phase boundaries are read at t + _EPS
 
 
-def _check(name: str, value, unit: str, low: float, high: float, *, low_open=True) -> float:
-    return check_number(name, value, low, high, low_open=low_open, unit=unit)
-
-
 def tol(x: float, tolerance: float, margin: float) -> float:
     """1 if |x| ≤ tolerance, else 0.1^((d/margin)²), d = |x| − tolerance (rewards.tolerance)."""
     return rewards.tolerance(float(x), bounds=(-tolerance, tolerance), margin=margin,
@@ -83,7 +79,7 @@ class FlywheelTask(base.Task):
     ACTIVE_PHASES: tuple[str, ...] = ("hold", "concentric", "eccentric")
 
     def __init__(self, *, max_torque: float = 10.0, random=None, flat_observation=False):
-        self._setup(_check("max_torque", max_torque, "N m", 0.0, 1e3), random, flat_observation)
+        self._setup(check_number("max_torque", max_torque, 0.0, 1e3, unit="N m", low_open=True), random, flat_observation)
 
     def _setup(self, max_action: float, random, flat_observation) -> None:
         """Common initialisation; `max_action` bounds the action spec (N m or N)."""
@@ -180,11 +176,11 @@ class HoldSpeed(FlywheelTask):
     def __init__(self, *, target_speed: float = 20.0, speed_tolerance: float | None = None,
                  speed_margin: float | None = None, **common):
         super().__init__(**common)
-        self.target_speed = _check("target_speed", target_speed, "rad/s", 0.0, 1e4)
+        self.target_speed = check_number("target_speed", target_speed, 0.0, 1e4, unit="rad/s", low_open=True)
         self._tolerance = 0.01 * self.target_speed if speed_tolerance is None else \
-            _check("speed_tolerance", speed_tolerance, "rad/s", 0.0, 1e4, low_open=False)
+            check_number("speed_tolerance", speed_tolerance, 0.0, 1e4, unit="rad/s", low_open=False)
         self._margin = 0.5 * self.target_speed if speed_margin is None else \
-            _check("speed_margin", speed_margin, "rad/s", 0.0, 1e4)
+            check_number("speed_margin", speed_margin, 0.0, 1e4, unit="rad/s", low_open=True)
 
     def initial_speed(self) -> float:
         return self.random.uniform(0.0, 0.5 * self.target_speed)
@@ -235,11 +231,11 @@ class TargetPower(_Reps):
     def __init__(self, *, target_power: float = 30.0, power_tolerance: float | None = None,
                  reps: int = 5, rep_duration: float = 2.0, rest: float = 1.0, **common):
         super().__init__(**common)
-        self.target_power = _check("target_power", target_power, "W", 0.0, 1e6)
+        self.target_power = check_number("target_power", target_power, 0.0, 1e6, unit="W", low_open=True)
         self._tolerance = 0.05 * self.target_power if power_tolerance is None else \
-            _check("power_tolerance", power_tolerance, "W", 0.0, 1e6, low_open=False)
-        self.schedule = Schedule((("concentric", _check("rep_duration", rep_duration, "s", 0, 1e4)),
-                                  ("rest", _check("rest", rest, "s", 0, 1e4, low_open=False))), reps)
+            check_number("power_tolerance", power_tolerance, 0.0, 1e6, unit="W", low_open=False)
+        self.schedule = Schedule((("concentric", check_number("rep_duration", rep_duration, 0, 1e4, unit="s", low_open=True)),
+                                  ("rest", check_number("rest", rest, 0, 1e4, unit="s", low_open=False))), reps)
 
     def start_episode(self):
         self._rep_work = self._rep_time = 0.0
@@ -296,15 +292,15 @@ class Workout(_Reps):
                  concentric_duration: float = 2.0, eccentric_duration: float = 2.0,
                  rest: float = 1.0, **common):
         super().__init__(**common)
-        self.concentric_power = _check("concentric_power", concentric_power, "W", 0.0, 1e6)
+        self.concentric_power = check_number("concentric_power", concentric_power, 0.0, 1e6, unit="W", low_open=True)
         self._power_tolerance = 0.1 * self.concentric_power if power_tolerance is None else \
-            _check("power_tolerance", power_tolerance, "W", 0.0, 1e6, low_open=False)
-        self._speed_tolerance = _check("speed_tolerance", speed_tolerance, "rad/s", 0, 1e4, low_open=False)
-        self._speed_margin = _check("speed_margin", speed_margin, "rad/s", 0.0, 1e4)
+            check_number("power_tolerance", power_tolerance, 0.0, 1e6, unit="W", low_open=False)
+        self._speed_tolerance = check_number("speed_tolerance", speed_tolerance, 0, 1e4, unit="rad/s", low_open=False)
+        self._speed_margin = check_number("speed_margin", speed_margin, 0.0, 1e4, unit="rad/s", low_open=True)
         self.schedule = Schedule((
-            ("concentric", _check("concentric_duration", concentric_duration, "s", 0, 1e4)),
-            ("eccentric", _check("eccentric_duration", eccentric_duration, "s", 0, 1e4, low_open=False)),
-            ("rest", _check("rest", rest, "s", 0, 1e4, low_open=False))), reps)
+            ("concentric", check_number("concentric_duration", concentric_duration, 0, 1e4, unit="s", low_open=True)),
+            ("eccentric", check_number("eccentric_duration", eccentric_duration, 0, 1e4, unit="s", low_open=False)),
+            ("rest", check_number("rest", rest, 0, 1e4, unit="s", low_open=False))), reps)
 
     def start_episode(self):
         self._brake_from = None  # (rep, ω_e, t_e, T_e) of the current eccentric phase
