@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .closed_form import phi
-from .quadratic_drag import slip, slip_stop
+from .quadratic_drag import riccati_parts, slip, slip_stop
 
 #: Steps taken at once by `HeldStep.run`
 RUN_BLOCK = 256
@@ -78,12 +78,13 @@ class HeldStep:
         return cls(dt=dt, inertia=device.inertia, damping=device.damping,
                    friction=device.friction, drag=device.drag)
 
-    def stretch(self, t, w, tau, s, *, angle: bool = True):
+    def stretch(self, t, w, tau, s, *, angle: bool = True, parts=None):
         """(Δθ rad, ω rad/s) after t (s) of slip in direction s from ω = w under τ (N m);
-        Δθ None without `angle` (a full linear step only)."""
+        Δθ None without `angle` (a full linear step only); with drag, `parts` the stretch's
+        `quadratic_drag.riccati_parts` if already formed."""
         I, tc = self.inertia, self.friction
         if self.drag:
-            Y, y = slip(t, s * w, (s * tau - tc) / I, self.c, self.drag / I)
+            Y, y = slip(t, s * w, (s * tau - tc) / I, self.c, self.drag / I, parts=parts)
             return s * Y, s * y
         a = (tau - tc * s) / I
         if np.ndim(t) == 0 and t == self.dt:
@@ -93,12 +94,12 @@ class HeldStep:
         ez, q1, q2 = np.exp(z), phi(1, z), phi(2, z)
         return w * t * q1 + a * t * t * q2, w * ez + a * t * q1
 
-    def stop(self, w, tau, s) -> np.ndarray:
+    def stop(self, w, tau, s, *, parts=None) -> np.ndarray:
         """Time (s) for a wheel slipping at w ≠ 0 in direction s under τ to stop; inf when
         the net torque never brings it to rest."""
         I, b, tc = self.inertia, self.damping, self.friction
         if self.drag:
-            return slip_stop(s * w, (s * tau - tc) / I, self.c, self.drag / I)
+            return slip_stop(s * w, (s * tau - tc) / I, self.c, self.drag / I, parts=parts)
         net = tau - tc * s
         with np.errstate(divide="ignore", invalid="ignore"):   # at rest: 0/0, not used
             x = np.abs(w) / np.abs(net)
@@ -151,7 +152,10 @@ class HeldStep:
         any_still = bool(still.any())
         if any_still:
             s = np.where(still, np.sign(tau), s)
-        dth, w1 = self.stretch(h, w, tau, s, angle=angle)
+        # with drag, the full step and the stop time share the stretch's coefficients
+        parts = riccati_parts(s * w, (s * tau - tc) / self.inertia, self.c,
+                              self.drag / self.inertia) if self.drag else None
+        dth, w1 = self.stretch(h, w, tau, s, angle=angle, parts=parts)
         first = s
         if any_still:
             rest = still & (np.abs(tau) <= tc)           # at rest, stays at rest
@@ -165,7 +169,10 @@ class HeldStep:
         maybe = np.flatnonzero(~still if self.drag else (s * w1 <= 0.0) & ~still)
         last = first
         if maybe.size:
-            t_stop = self.stop(w[maybe], tau[maybe], s[maybe])
+            if parts is not None and maybe.size == w.size:
+                t_stop = self.stop(w, tau, s, parts=parts)
+            else:
+                t_stop = self.stop(w[maybe], tau[maybe], s[maybe])
             keep = (t_stop > 0.0) & (t_stop < h)
             inside, stop = maybe[keep], t_stop[keep]
             if inside.size:

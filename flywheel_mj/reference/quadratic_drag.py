@@ -60,7 +60,9 @@ def _log1p_rest(x):
     return _by_size(x, _M_COEFFS, lambda xl: (xl - np.log1p(xl)) / (xl * xl))
 
 
-def _parts(y0, c, beta, alpha):
+def riccati_parts(y0, c, beta, alpha) -> tuple:
+    """The coefficients both `slip` and `slip_stop` start from (pass them as ``parts`` to
+    either to skip this work when both are needed for the same stretch)."""
     y0, c, beta, alpha = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (y0, c, beta, alpha)))
     D = beta * beta + 4.0 * alpha * c
     real = D >= 0.0
@@ -72,14 +74,14 @@ def _parts(y0, c, beta, alpha):
     return y0, c, beta, alpha, real, lam, y1, q, m
 
 
-def slip(t, y0, c, beta, alpha):
+def slip(t, y0, c, beta, alpha, *, parts=None):
     """(Y, y): angle travelled ∫₀ᵗ y (rad) and speed y(t) (rad/s) of y' = c − βy − αy².
 
     t ≥ 0 (s), y0 ≥ 0 (rad/s), c (rad/s²), beta ≥ 0 (1/s), alpha > 0 (1/rad); arrays that
     broadcast together. Valid up to the stop time `slip_stop` (where y reaches 0).
     """
     t = np.asarray(t, dtype=float)
-    y0, c, beta, alpha, real, lam, y1, q, m = _parts(y0, c, beta, alpha)
+    y0, c, beta, alpha, real, lam, y1, q, m = parts or riccati_parts(y0, c, beta, alpha)
     shape = np.broadcast_shapes(t.shape, real.shape)
     Y, y = np.zeros(shape), np.zeros(shape)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
@@ -102,11 +104,11 @@ def slip(t, y0, c, beta, alpha):
     return Y, y
 
 
-def slip_stop(y0, c, beta, alpha):
+def slip_stop(y0, c, beta, alpha, *, parts=None):
     """Time (s) at which y' = c − βy − αy² brings y from y0 ≥ 0 to 0: inf when it never
     does (c > 0, or c = 0 with y0 > 0: drag and damping alone only approach 0), 0 when
     y0 = 0 and c ≤ 0."""
-    y0, c, beta, alpha, real, lam, y1, q, m = _parts(y0, c, beta, alpha)
+    y0, c, beta, alpha, real, lam, y1, q, m = parts or riccati_parts(y0, c, beta, alpha)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         # D ≥ 0, c < 0 (so y1 < 0): e^{−λt*} = |y1|(λ + αz0)/(λ y0 + |y1|(λ + αz0))
         xr = y0 / (-y1 * (lam + alpha * (y0 - y1)))
