@@ -27,14 +27,17 @@ def _gl_available() -> str | None:
     return None
 
 
-@pytest.mark.xdist_group("local-ports")   # not beside the Dask cluster: both take ports
 def test_notebook_executes_headless_without_error():
     reason = _gl_available()
     if reason is not None:
         pytest.skip(f"the notebook renders a clip and needs an offscreen OpenGL context ({reason}); "
                     "set MUJOCO_GL=egl or osmesa")
     nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=60, kernel_name="python3",
+    # 15 s per cell: the slowest takes about 1 s (the clip). The limit also caps a wait
+    # seen in about a third of the suite's runs: the slider cell's reply reaches the client
+    # while it waits on the other socket, and the wait then ends at the limit (60 s by
+    # default) with the reply read; the kernel's own timestamps show the cell done in 0.26 s.
+    client = nbclient.NotebookClient(nb, timeout=15, kernel_name="python3",
                                      resources={"metadata": {"path": str(NOTEBOOK.parent)}})
     client.execute()  # raises CellExecutionError on the first cell that fails
 

@@ -204,7 +204,6 @@ def test_population_results_do_not_depend_on_workers(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("local-ports")   # not beside the notebook's kernel: both take ports
 def test_dask_run_equals_local_run(tmp_path):
     distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed "
                                       '(pip install "flywheel-mj[dask]")')
