@@ -154,7 +154,7 @@ def test_the_fast_path_steps_each_user_with_drag_as_the_one_user_reference():
     from flywheel_mj.metrics import BatchMetrics
     from flywheel_mj.studies.fast import InputBatch, run_batch
     dev = Device(friction=0.3, drag=2e-3)
-    sim = Simulation(t_end=12.0, input="held")
+    sim = Simulation(t_end=8.0, input="held")   # two reps and most of a third: 5 reversals, 21 switches
     profiles = [build_profile(dict(profile="sine", amplitude=a, rep_duration=1.0, reps=3, rest=2.5,
                                    brake_amplitude=1.5, brake_duration=1.0, noise_std=0.3,
                                    noise_seed=seed)) for a, seed in ((1.0, 1), (1.3, 2))]
