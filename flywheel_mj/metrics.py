@@ -170,7 +170,8 @@ class WindowMetrics:
         self.peak_omega = np.zeros(shape)
         self.work0, self.work1, self.impulse0, self.impulse1 = (np.zeros(shape) for _ in range(4))
 
-    def update(self, ka: int, power, work, speed, impulse) -> None:
+    def update(self, ka: int, power, work, speed, impulse=None) -> None:
+        """Samples ka .. ka + len(power) − 1; without `impulse` the impulse stays 0."""
         kb = ka + len(power) - 1
         users = np.arange(self.k0.shape[1])
         for r in range(self.k0.shape[0]):
@@ -197,7 +198,8 @@ class WindowMetrics:
             for k, (w_store, i_store) in ((k0, (self.work0, self.impulse0)), (k1, (self.work1, self.impulse1))):
                 sel = np.flatnonzero((k >= ka) & (k <= kb))
                 w_store[r, sel] = work[k[sel] - ka, sel]
-                i_store[r, sel] = impulse[k[sel] - ka, sel]
+                if impulse is not None:
+                    i_store[r, sel] = impulse[k[sel] - ka, sel]
 
     @property
     def energy(self) -> np.ndarray:
@@ -274,7 +276,7 @@ class BatchMetrics:
     def update(self, ka: int, tau: np.ndarray, omega: np.ndarray) -> None:
         steps = self.h * tau[:-1] * (0.5 * (omega[1:] + omega[:-1]))
         work = np.cumsum(np.concatenate((self.work[None, :], steps)), axis=0)
-        self.windows.update(ka, tau * omega, work, np.abs(omega), np.zeros_like(work))
+        self.windows.update(ka, tau * omega, work, np.abs(omega))   # no impulse column
         self.work, self.final = work[-1], omega[-1]
 
     def result(self) -> np.ndarray:
