@@ -78,13 +78,18 @@ class Field:
     def describe_range(self) -> str:
         return describe_range(self.low, self.high, self.low_open, self.unit)
 
-    def check(self, name: str, value: Any) -> float:
+    optional: bool = False  # True: None is accepted (the doc says what None means)
+
+    def check(self, name: str, value: Any) -> float | None:
+        if value is None and self.optional:
+            return None
         return check_number(name, value, self.low, self.high, low_open=self.low_open, unit=self.unit)
 
 
-def _param(default: float, unit: str, low: float, high: float, doc: str,
+def _param(default: float | None, unit: str, low: float, high: float, doc: str,
            *, low_open: bool = False):
-    return field(default=default, metadata={"spec": Field(unit, low, high, low_open, doc)})
+    spec = Field(unit, low, high, low_open, doc, optional=default is None)
+    return field(default=default, metadata={"spec": spec})
 
 
 def _validate_numeric(obj) -> None:
@@ -99,6 +104,9 @@ def _validate_numeric(obj) -> None:
 DEVICE_MODES = ("rigid", "strap")
 #: tension: T = max(0, k·s + c·ṡ), the strap only pulls. linear: T = k·s + c·ṡ (pushes too).
 STRAP_MODELS = ("tension", "linear")
+#: anchor: past the last wound turn the strap's anchor turns round the shaft (a real strap);
+#: kink: the strap reverses at once, its lever arm jumping from +r to −r (the textbook yo-yo).
+TURNAROUNDS = ("anchor", "kink")
 
 
 @dataclass(frozen=True)
@@ -126,8 +134,16 @@ class Device:
     strap_length: float = _param(0.4, "m", 0.0, 1e3,
                                  "strap length that unwinds from the home pose before the yo-yo "
                                  "turnaround (strap mode)", low_open=True)
+    strap_thickness: float = _param(0.0, "m", 0.0, 0.1,
+                                    "strap thickness t: the strap winds on itself, each wound turn "
+                                    "adding t to the radius (strap mode; 0: a plain drum)")
+    wound_radius: float | None = _param(None, "m", 0.0, 1.0,
+                                        "radius at which the fully wound strap leaves a conical or "
+                                        "grooved drum, the radius changing linearly with the turns "
+                                        "(strap mode; default: pulley_radius)", low_open=True)
     mode: str = "rigid"
     strap_model: str = "tension"
+    turnaround: str = "anchor"
 
     def __post_init__(self):
         _validate_numeric(self)
@@ -136,6 +152,13 @@ class Device:
         if self.strap_model not in STRAP_MODELS:
             raise ParameterError(
                 f"strap_model must be one of {', '.join(STRAP_MODELS)} (got {self.strap_model!r})")
+        if self.turnaround not in TURNAROUNDS:
+            raise ParameterError(
+                f"turnaround must be one of {', '.join(TURNAROUNDS)} (got {self.turnaround!r})")
+        if self.strap_thickness > 0.0 and self.wound_radius is not None:
+            raise ParameterError(
+                "wound_radius and strap_thickness: give one of them (the wound radius of a conical "
+                "drum, or the thickness of a strap that winds on itself), not both")
 
     @property
     def drag_factor(self) -> float:
@@ -143,14 +166,24 @@ class Device:
         return self.drag * 1e6
 
     @property
+    def geometry(self):
+        """The strap's winding law (`flywheel_mj.reference.pulley.PulleyGeometry`)."""
+        from .reference.pulley import PulleyGeometry
+        return PulleyGeometry.from_device(self)
+
+    @property
     def turnaround_angle(self) -> float:
-        """θ_end = strap_length / pulley_radius: wheel angle at which the strap is fully out, rad."""
-        return self.strap_length / self.pulley_radius
+        """θ_end: the wheel angle at which the strap is fully out, rad (L/r on a plain drum;
+        2L/(r0 + R_w) where the radius changes from r0 at the anchor to R_w fully wound)."""
+        return self.geometry.theta_end
 
     def replace(self, **changes) -> "Device":
         return dataclasses.replace(self, **changes)
 
 
+#: on: a run is compared with the analytic ODE reference (agreement.json, the printed
+#: agreement); off: MuJoCo alone, for users who need no check.
+AGREEMENT_MODES = ("on", "off")
 INTEGRATORS = ("euler", "implicitfast", "rk4", "discrete")
 INPUT_MODES = ("continuous", "held")
 #: locate: steps are cut at every event inside them (a stop, a breakaway, slack ↔ taut, the
@@ -179,6 +212,7 @@ class Simulation:
     integrator: str = "rk4"
     input: str = "continuous"
     events: str = "locate"
+    agreement: str = "on"
 
     def __post_init__(self):
         _validate_numeric(self)
@@ -193,6 +227,9 @@ class Simulation:
         if self.events not in EVENT_MODES:
             raise ParameterError(
                 f"events must be one of {', '.join(EVENT_MODES)} (got {self.events!r})")
+        if self.agreement not in AGREEMENT_MODES:
+            raise ParameterError(
+                f"agreement must be one of {', '.join(AGREEMENT_MODES)} (got {self.agreement!r})")
         if self.dt > self.t_end:
             raise ParameterError(
                 f"dt must not exceed t_end = {self.t_end:g} s (got dt = {self.dt:g} s)")
