@@ -51,6 +51,9 @@ class RepMetrics:
 class StrapPhases:
     """Concentric (strap paying out) and eccentric (strap rewinding) parts of a rep.
 
+    The turnaround is where the strap's lever arm p′(θ) changes sign: θ_end with the kink,
+    θ_end + π/2 (the handle at its farthest) with the anchor's half turn.
+
     Powers are the user's, F_user·v: positive in the concentric phase; in the eccentric
     phase the user brakes the returning handle and the braking power −F_user·v is
     reported as a positive number.
@@ -64,8 +67,14 @@ class StrapPhases:
     eccentric_mean_power: float     #: W (braking, positive)
     peak_power_ratio: float         #: eccentric : concentric peak power
     mean_power_ratio: float         #: eccentric : concentric mean power
-    time_to_turnaround: float | None  #: s from the rep's start to θ = θ_end (None: none)
+    time_to_turnaround: float | None  #: s from the rep's start to the turnaround (None: none)
     peak_tension_at_turnaround: float | None  #: N, max T within `TURNAROUND_WINDOW` after it
+    #: kg, the mass felt at the handle m + I/R(θ)² at the concentric phase's first and last
+    #: sample (R(θ) the radius at which the strap leaves the drum; `flywheel_mj.strap`)
+    effective_mass_start_kg: float = float("nan")
+    effective_mass_end_kg: float = float("nan")
+    #: m/s, max |p′(θ)·ω| over the rep: the handle's speed R(θ)·ω with the strap taut
+    peak_strap_speed_m_per_s: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -114,6 +123,28 @@ TURNAROUND_WINDOW = 0.25
 
 
 @dataclass(frozen=True)
+class PullRange:
+    """The strap's geometry over one pull, from the fully wound strap (θ = 0, the pull's
+    start) to its last wound turn leaving the drum (θ = θ_end, the pull's end), and the mass
+    felt at the handle with the strap taut, m + I/R², at both (`flywheel_mj.strap`)."""
+
+    wound_radius_m: float             #: R_w, the radius the fully wound strap leaves at, m
+    anchor_radius_m: float            #: r0, the radius at the strap's anchor, m
+    turnaround_angle_rad: float       #: θ_end, the wheel angle of the whole wound strap, rad
+    effective_mass_start_kg: float    #: m + I/R_w², kg
+    effective_mass_end_kg: float      #: m + I/r0², kg
+    #: (m + I/R_w²)/(m + I/r0²): 1 on a plain drum; below 1 where the radius falls over the pull
+    effective_mass_ratio_start_over_end: float
+
+    @classmethod
+    def of(cls, device) -> "PullRange":
+        g = device.geometry
+        start = device.handle_mass + device.inertia / g.wound_radius**2
+        end = device.handle_mass + device.inertia / g.r0**2
+        return cls(g.wound_radius, g.r0, g.theta_end, start, end, start / end)
+
+
+@dataclass(frozen=True)
 class SessionMetrics:
     duration: float           #: s
     work: float               #: J, total user work
@@ -134,10 +165,14 @@ class SessionMetrics:
     drag_share: float = 0.0
     #: J, the wheel's kinetic energy at its peak speed, ½·I·peak_omega²
     peak_energy: float = 0.0
+    #: strap mode: the pull's radii and effective mass at the handle (None in rigid mode)
+    pull: PullRange | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
         d["reps"] = [r.as_dict() for r in self.reps]
+        if self.pull is None:
+            del d["pull"]
         return d
 
 
@@ -312,19 +347,24 @@ def _ratio(a: float, b: float) -> float:
 
 
 def _strap_phases(traj, k0: int, k1: int) -> StrapPhases:
-    """Split samples k0..k1 by the sign of the paid-out rate ṗ = −σ·r·ω."""
+    """Split samples k0..k1 by the sign of the paid-out rate ṗ = p′(θ)·ω."""
     from . import strap
     d = traj.device
     sl = slice(k0, k1 + 1)
     theta, omega, power, dt = traj.theta[sl], traj.omega[sl], traj.P[sl], traj.dt
-    payout = -strap.side(theta, d) * d.pulley_radius * omega
+    payout = strap.payout_rate(theta, omega, d)
     con, ecc = payout > 0, payout < 0
     con_t, ecc_t = con.sum() * dt, ecc.sum() * dt
     con_peak = float(power[con].max()) if con.any() else 0.0
     ecc_peak = float((-power[ecc]).max()) if ecc.any() else 0.0
     con_mean = float(power[con].sum() * dt / con_t) if con_t > 0 else 0.0
     ecc_mean = float(-power[ecc].sum() * dt / ecc_t) if ecc_t > 0 else 0.0
-    above = theta > d.turnaround_angle
+    m_start = m_end = float("nan")
+    if con.any():        # the pull: the first unbroken run of paying-out samples
+        ka = int(np.argmax(con))
+        kb = ka + (int(np.argmin(con[ka:])) - 1 if not con[ka:].all() else con.size - 1 - ka)
+        m_start, m_end = (float(m) for m in strap.effective_mass(theta[[ka, kb]], d))
+    above = strap.side(theta, d) > 0.0
     cross = np.flatnonzero(above[1:] != above[:-1])
     t_turn = peak_t = None
     if cross.size:
@@ -333,7 +373,8 @@ def _strap_phases(traj, k0: int, k1: int) -> StrapPhases:
         after = (traj.t >= traj.t[k]) & (traj.t <= traj.t[k] + TURNAROUND_WINDOW)
         peak_t = float(traj.tension[after].max())
     return StrapPhases(float(con_t), con_peak, con_mean, float(ecc_t), ecc_peak, ecc_mean,
-                       _ratio(ecc_peak, con_peak), _ratio(ecc_mean, con_mean), t_turn, peak_t)
+                       _ratio(ecc_peak, con_peak), _ratio(ecc_mean, con_mean), t_turn, peak_t,
+                       m_start, m_end, float(np.max(np.abs(payout))) if payout.size else 0.0)
 
 
 def session_metrics(traj: Trajectory) -> SessionMetrics:
@@ -350,7 +391,8 @@ def session_metrics(traj: Trajectory) -> SessionMetrics:
         impulse=float(cumulative_trapezoid(traj.tau_user, traj.t)[-1]), reps=rep_metrics(traj),
         dissipated_viscous=losses["viscous"], dissipated_drag=losses["drag"],
         dissipated_coulomb=losses["coulomb"], drag_share=losses["drag"] / total if total > 0 else 0.0,
-        peak_energy=0.5 * traj.device.inertia * float(np.max(np.abs(traj.omega))) ** 2)
+        peak_energy=0.5 * traj.device.inertia * float(np.max(np.abs(traj.omega))) ** 2,
+        pull=PullRange.of(traj.device) if isinstance(traj, StrapTrajectory) else None)
 
 
 def rep_table(metrics: SessionMetrics) -> str:
@@ -362,7 +404,8 @@ def rep_table(metrics: SessionMetrics) -> str:
     head = (f"{'rep':>3} {'start s':>8} {'peak P W':>9} {'mean P W':>9} {'energy J':>9} "
             f"{'peak ω rad/s':>12} {'impulse ' + unit:>13}")
     if strap_mode:
-        head += f" {'con P W':>8} {'ecc P W':>8} {'ecc:con':>7} {'turn s':>7} {'T_turn N':>9}"
+        head += (f" {'con P W':>8} {'ecc P W':>8} {'ecc:con':>7} {'turn s':>7} {'T_turn N':>9}"
+                 f" {'m0 kg':>9} {'m1 kg':>9} {'R·ω m/s':>8}")
     lines = [head]
     for r in metrics.reps:
         line = (f"{r.rep:>3} {r.start:>8.3f} {r.peak_power:>9.3f} {r.mean_power:>9.3f} "
@@ -372,10 +415,13 @@ def rep_table(metrics: SessionMetrics) -> str:
             turn = "—" if ph.time_to_turnaround is None else f"{ph.time_to_turnaround:.3f}"
             tension = "—" if ph.peak_tension_at_turnaround is None else f"{ph.peak_tension_at_turnaround:.1f}"
             line += (f" {ph.concentric_peak_power:>8.2f} {ph.eccentric_peak_power:>8.2f} "
-                     f"{ph.peak_power_ratio:>7.2f} {turn:>7} {tension:>9}")
+                     f"{ph.peak_power_ratio:>7.2f} {turn:>7} {tension:>9} "
+                     f"{ph.effective_mass_start_kg:>9.4g} {ph.effective_mass_end_kg:>9.4g} "
+                     f"{ph.peak_strap_speed_m_per_s:>8.3f}")
         lines.append(line)
     lines.append(f"session: work {metrics.work:.4f} J, dissipated {metrics.dissipated:.4f} J, "
                  f"ΔK {metrics.delta_kinetic:.4f} J, balance residual {metrics.balance_residual:.2e} J")
+    lines += _pull_lines(metrics)
     if metrics.dissipated_drag > 0:
         lines.append(f"axle losses: viscous {metrics.dissipated_viscous:.4f} J, drag "
                      f"{metrics.dissipated_drag:.4f} J ({metrics.drag_share:.1%}), Coulomb "
@@ -383,20 +429,36 @@ def rep_table(metrics: SessionMetrics) -> str:
     return "\n".join(lines)
 
 
+def _pull_lines(metrics: SessionMetrics) -> list[str]:
+    """The strap's radii over the pull and the effective mass at the handle (strap mode);
+    m0, m1 in the table: m + I/R(θ)² at each rep's first and last concentric sample."""
+    g = metrics.pull
+    if g is None:
+        return []
+    return [f"pull: strap leaves the drum at R_w {1e3 * g.wound_radius_m:.4g} mm fully wound, "
+            f"r0 {1e3 * g.anchor_radius_m:.4g} mm at the anchor (θ_end {g.turnaround_angle_rad:.4g} rad); "
+            f"effective mass m + I/R² {g.effective_mass_start_kg:.4g} -> {g.effective_mass_end_kg:.4g} kg "
+            f"(x{g.effective_mass_ratio_start_over_end:.3g})"]
+
+
 def _person_table(metrics: SessionMetrics) -> str:
     head = (f"{'rep':>3} {'start s':>8} {'dur s':>6} {'con P̄ W':>8} {'con P W':>8} {'ecc P̄ W':>8} "
             f"{'ecc P W':>8} {'ecc:con':>7} {'con F N':>8} {'ecc F N':>8} {'v m/s':>6} "
-            f"{'con W J':>8} {'ecc W J':>8} {'ROM m':>6}")
+            f"{'con W J':>8} {'ecc W J':>8} {'ROM m':>6} {'m0 kg':>8} {'m1 kg':>8} {'R·ω m/s':>8}")
     lines = [head]
     for r in metrics.reps:
         p = r.person
         assert p is not None  # a person's run: every rep has its person metrics
+        ph = r.phases
+        pull = (float("nan"),) * 3 if ph is None else (
+            ph.effective_mass_start_kg, ph.effective_mass_end_kg, ph.peak_strap_speed_m_per_s)
         lines.append(f"{r.rep:>3} {r.start:>8.3f} {p.rep_duration:>6.3f} {p.con_mean_power:>8.1f} "
                      f"{p.con_peak_power:>8.1f} {p.ecc_mean_power:>8.1f} {p.ecc_peak_power:>8.1f} "
                      f"{p.ecc_con_ratio:>7.2f} {p.con_peak_force:>8.1f} {p.ecc_peak_force:>8.1f} "
                      f"{p.peak_handle_speed:>6.3f} {p.con_work:>8.2f} {p.ecc_work:>8.2f} "
-                     f"{p.range_of_motion:>6.3f}")
+                     f"{p.range_of_motion:>6.3f} {pull[0]:>8.4g} {pull[1]:>8.4g} {pull[2]:>8.3f}")
     lines.append(f"session: work {metrics.work:.4f} J, mean power {metrics.mean_power:.2f} W, "
                  f"dissipated {metrics.dissipated:.4f} J, ΔK {metrics.delta_kinetic:.4f} J, "
                  f"balance residual {metrics.balance_residual:.2e} J")
+    lines += _pull_lines(metrics)
     return "\n".join(lines)
