@@ -2,11 +2,16 @@
 
     flywheel-mj design --shape spoked --mass 9 --radius 0.2 [--spokes 6 ...] [--out DIR]
     flywheel-mj design --shape disk --mass 9 --target-inertia 0.18      # solves the radius
+    flywheel-mj design --shaft-diameter 0.04 --strap-thickness 0.0015 --strap-length 0.746
+    flywheel-mj design --cone-radii 0.02 0.01 --strap-length 0.5 [--shape ... for the wheel too]
 
 Writes into DIR (default out/design, all or nothing): wheel.stl (the mesh), wheel.xml
 (the device model with the mesh as the wheel, inertia="exact"), config.toml (the
 device with the wheel's inertia, for ``flywheel-mj simulate --config``), wheel.png and
-design.json.
+design.json. With the drum's options (a shaft and a strap winding on itself, or a cone's two
+radii: `flywheel_mj.design.drum`) it prints R_w, θ_end and the mass felt at the handle over the
+pull, and config.toml carries the drum (mode = strap); without --shape only the drum is
+designed (config.toml and design.json; the wheel's inertia from --config).
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ GEOMETRY = {
 def register(subparsers) -> None:
     p = subparsers.add_parser("design", help="a wheel from its geometry: inertia, model, config, picture",
                               description=__doc__.splitlines()[0])
-    p.add_argument("--shape", required=True, choices=("disk", "rim", "spoked", "mesh"))
+    p.add_argument("--shape", choices=("disk", "rim", "spoked", "mesh"),
+                   help="the wheel (leave out to design only the drum)")
     p.add_argument("--mass", type=float, metavar="KG", help="wheel mass, kg")
     p.add_argument("--density", type=float, metavar="KG/M3", help="material density, kg/m^3 (instead of --mass)")
     for name in GEOMETRY:
@@ -50,6 +56,16 @@ def register(subparsers) -> None:
                    help="solve for the missing mass or dimension to get this inertia (kg m^2)")
     p.add_argument("--solve", metavar="NAME", help="what to solve for with --target-inertia "
                    "(default: mass if no --mass/--density is given, else radius)")
+    drum = p.add_argument_group("the drum the strap winds on (flywheel_mj.design.drum)")
+    drum.add_argument("--shaft-diameter", type=float, metavar="M",
+                      help="diameter of the shaft the strap is anchored on, m (pulley_radius = half)")
+    drum.add_argument("--strap-thickness", type=float, metavar="M",
+                      help="thickness of a strap that winds on itself, m (each turn adds it to the radius)")
+    drum.add_argument("--strap-length", type=float, metavar="M",
+                      help="strap length wound on the drum, m (default: the config's strap_length)")
+    drum.add_argument("--cone-radii", type=float, nargs=2, metavar=("R0", "RW"),
+                      help="a conical drum: the radius at the strap's anchor and where the fully "
+                      "wound strap leaves it, m")
     p.add_argument("--config", metavar="FILE.toml", help="base config for the other device values")
     p.add_argument("--out", metavar="DIR", default="out/design", help="output folder (default out/design/)")
     p.set_defaults(handler=run)
@@ -141,7 +157,16 @@ def run(args: argparse.Namespace) -> int:
     from ..outputs import staged_outputs, write_json
     from . import mjcf
     from .wheels import units_hint
+    from . import drum
     base = load_config(args.config) if args.config else RunConfig()
+    with_drum = drum.given(args)
+    if with_drum:
+        base = drum.with_drum(base, drum.drum_keys(args, base.device))
+    if args.shape is None:
+        if not with_drum:
+            raise ParameterError("give --shape (the wheel) or the drum: --shaft-diameter with "
+                                 "--strap-thickness, or --cone-radii R0 RW (with --strap-length)")
+        return run_drum(args, base)
     pulley_mass = mjcf.check_mass(args.pulley_mass)
     target = args.target_inertia
     wheel_target = None
@@ -161,6 +186,8 @@ def run(args: argparse.Namespace) -> int:
     spec = mjcf.wheel_spec(wheel, base.device, pulley_mass=pulley_mass)
     model_inertia = mjcf.axle_inertia(mjcf.compile_wheel(spec))
     info = summary(wheel, device, model_inertia, pulley_mass=pulley_mass, target=target, solve=solve)
+    if with_drum:
+        info["drum"] = drum.drum_summary(device)
     config = RunConfig(device=device, workout=base.workout, sim=base.sim)
     out = Path(args.out)
     with staged_outputs(out) as stage:
@@ -169,7 +196,27 @@ def run(args: argparse.Namespace) -> int:
         save_wheel_picture(wheel, stage / "wheel.png", inertia=device.inertia)
         write_json(stage / "design.json", info)
     print(table(info))
+    if with_drum:
+        print(drum.drum_table(info["drum"]))
     print(f"wrote {out}/wheel.stl, wheel.xml, config.toml, wheel.png, design.json")
+    return 0
+
+
+def run_drum(args: argparse.Namespace, base) -> int:
+    """The drum alone: its table, config.toml (the base config with the drum) and design.json."""
+    from ..config import to_toml
+    from ..outputs import staged_outputs, write_json
+    from . import drum
+    for name in ("mass", "density", "target_inertia", "solve", "mesh"):
+        if getattr(args, name, None) is not None:
+            raise ParameterError(f"--{name.replace('_', '-')} designs a wheel: give --shape too")
+    info = {"drum": drum.drum_summary(base.device)}
+    out = Path(args.out)
+    with staged_outputs(out) as stage:
+        (stage / "config.toml").write_text(to_toml(base))
+        write_json(stage / "design.json", info)
+    print(drum.drum_table(info["drum"]))
+    print(f"wrote {out}/config.toml, design.json")
     return 0
 
 

@@ -167,7 +167,7 @@ def strap_figure(rows, path: Path) -> None:
 def run_sweep_command(args) -> int:
     from ..outputs import staged_outputs, write_json
     from .parallel import check_workers
-    from .sweep import parse_vary, run_sweep, sweep_figure, trends
+    from .sweep import parse_vary, run_sweep, sweep_figure, trends, value_json
 
     if args.workers is not None:
         check_workers(args.workers)
@@ -188,7 +188,7 @@ def run_sweep_command(args) -> int:
         _write_table(stage / "sweep.csv", result.keys, result.grid, result.columns, result.rows)
         sweep_figure(result, stage / "sweep.png")
         write_json(stage / "sweep.json", {"keys": list(result.keys),
-                                          "values": [list(map(float, v)) for v in result.axes],
+                                          "values": [list(map(value_json, v)) for v in result.axes],
                                           "config": args.config, "set": args.assignments, "trends": found})
     head = " ".join(f"{k:>12}" for k in result.keys)
     col = {n: j for j, n in enumerate(result.columns)}
@@ -196,7 +196,7 @@ def run_sweep_command(args) -> int:
         shown = ("work_per_rep", "ecc_work_per_rep", "ecc_con_ratio", "con_peak_power", "peak_handle_speed")
         print(f"{head} " + " ".join(f"{n:>17}" for n in shown))
         for values, row in zip(result.grid, result.rows):
-            print(" ".join(f"{v:>12.5g}" for v in values) + " " + " ".join(f"{row[col[n]]:>17.4g}" for n in shown))
+            print(" ".join(f"{_cell(v):>12}" for v in values) + " " + " ".join(f"{row[col[n]]:>17.4g}" for n in shown))
         for name in shown:
             if name in found:
                 print(f"trend along {result.keys[0]}: {name} {found[name]}")
@@ -204,7 +204,7 @@ def run_sweep_command(args) -> int:
         return 0
     print(f"{head} {'peak ω rad/s':>12} {'E_peak J':>9} {'work J':>9} {'rep1 P W':>9} {'rep1 P̄ W':>9}")
     for values, row in zip(result.grid, result.rows):
-        print(" ".join(f"{v:>12.5g}" for v in values) + f" {row[col['peak_omega']]:>12.4f} "
+        print(" ".join(f"{_cell(v):>12}" for v in values) + f" {row[col['peak_omega']]:>12.4f} "
               f"{row[col['peak_energy']]:>9.3f} {row[col['work']]:>9.3f} {row[col['rep1_peak_power']]:>9.3f} "
               f"{row[col['rep1_mean_power']]:>9.3f}")
     for name in ("peak_omega", "peak_energy", "work", "rep1_peak_power", "rep1_mean_power", "rep1_energy"):
@@ -282,12 +282,18 @@ def run_population_command(args) -> int:
     return 0
 
 
+def _cell(value) -> str:
+    """A swept value in the printed table: a name as it is, a number to 5 digits."""
+    return value if isinstance(value, str) else f"{value:.5g}"
+
+
 def _write_table(path: Path, keys, grid, columns, rows) -> None:
+    from .sweep import value_text
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow([*keys, *columns])
         for values, row in zip(grid, rows):
-            w.writerow([*(repr(float(v)) for v in values), *(repr(float(x)) for x in row)])
+            w.writerow([*(value_text(v) for v in values), *(repr(float(x)) for x in row)])
 
 
 def population_figure(result, path: Path) -> None:

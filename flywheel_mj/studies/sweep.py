@@ -1,4 +1,10 @@
-"""Parameter sweeps: the same workout over a grid of one or two numeric device/workout keys.
+"""Parameter sweeps: the same workout over a grid of one or two device/workout keys.
+
+A numeric key takes ``KEY=START:STOP:N`` or one value; a key with named choices
+(`CHOICE_KEYS`: ``turnaround``, ``strap_model``) takes a comma-separated list of them,
+``turnaround=anchor,kink``. The pulley's keys (``strap_thickness``, ``wound_radius``,
+``turnaround``) sweep like any other; a point that the device refuses (both
+``strap_thickness`` and ``wound_radius``, say) stops the sweep with that point's one line.
 
 Each grid point is one MuJoCo run (`flywheel_mj.driver.simulate`, with the config's
 integrator and input convention) measured by `flywheel_mj.metrics.session_metrics`: peak
@@ -14,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import DEVICE_KEYS, build_config, config_tables, parse_assignment
-from ..params import Device, ParameterError, field_specs
+from ..params import STRAP_MODELS, TURNAROUNDS, Device, ParameterError, field_specs
 from ..metrics import REP_METRICS, SESSION_METRICS, metric_columns, metric_row
 from .parallel import ordered_map
 from .ranges import parse_range
@@ -25,11 +31,35 @@ WORKOUT_NUMERIC = ("amplitude", "rep_duration", "rest", "reps", "rise", "fall", 
                    "noise_lf_std", "noise_bandwidth", "noise_seed", "omega_max",
                    "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin", "strength_curve")
 INTEGER_KEYS = ("reps", "noise_seed")
-SWEEPABLE = tuple(k for k in DEVICE_KEYS if k in field_specs(Device)) + WORKOUT_NUMERIC
+#: Device keys that take one of named values, and those values.
+CHOICE_KEYS = {"turnaround": TURNAROUNDS, "strap_model": STRAP_MODELS}
+SWEEPABLE = tuple(k for k in DEVICE_KEYS if k in field_specs(Device)) + WORKOUT_NUMERIC + tuple(CHOICE_KEYS)
+
+
+def value_text(value) -> str:
+    """A grid value as text for sweep.csv and the printed table: a choice as it is, a number
+    as repr(float) (exact)."""
+    return value if isinstance(value, str) else repr(float(value))
+
+
+def value_json(value):
+    """A grid value as a JSON value: a choice as a string, a number as a float."""
+    return value if isinstance(value, str) else float(value)
+
+
+def _parse_choices(key: str, text: str) -> np.ndarray:
+    choices = CHOICE_KEYS[key]
+    values = [v.strip() for v in text.split(",")]
+    bad = [v for v in values if v not in choices]
+    if bad or len(set(values)) != len(values):
+        raise ParameterError(f"--vary {key} takes distinct names from {', '.join(choices)}, "
+                             f"separated by commas (got {text!r})")
+    return np.array(values, dtype=object)
 
 
 def parse_vary(item: str) -> tuple[str, np.ndarray]:
-    """``KEY=START:STOP:N`` (N points, linear) or ``KEY=VALUE`` → (key, values)."""
+    """``KEY=START:STOP:N`` (N points, linear) or ``KEY=VALUE`` → (key, values); for a key of
+    `CHOICE_KEYS`, ``KEY=NAME,NAME,...`` → (key, an object array of the names)."""
     if "=" not in item:
         raise ParameterError(f"--vary expects KEY=START:STOP:N (got {item!r})")
     key, text = (s.strip() for s in item.split("=", 1))
@@ -37,6 +67,8 @@ def parse_vary(item: str) -> tuple[str, np.ndarray]:
     if key not in SWEEPABLE:
         raise ParameterError(f"--vary: {key!r} is not a numeric device or workout key "
                              f"(valid: {', '.join(SWEEPABLE)})")
+    if key in CHOICE_KEYS:
+        return key, _parse_choices(key, text)
     parts = text.split(":")
     if len(parts) == 3 and parts[2].strip().lstrip("-").isdigit() and int(parts[2]) < 1:
         raise ParameterError(f"--vary {key}: empty range (N = {int(parts[2])} in START:STOP:N; N must be ≥ 1)")
@@ -52,7 +84,9 @@ def parse_vary(item: str) -> tuple[str, np.ndarray]:
 class SweepResult:
     keys: tuple            #: the swept keys (1 or 2)
     axes: tuple            #: their values, one array per key
-    grid: np.ndarray       #: (P, len(keys)) swept values of each point, last key fastest
+    #: (P, len(keys)) swept values of each point, last key fastest (floats; objects, the
+    #: names as strings, where a key of `CHOICE_KEYS` is swept)
+    grid: np.ndarray
     columns: tuple         #: metric columns (`flywheel_mj.metrics.metric_columns`)
     rows: np.ndarray       #: (P, len(columns)) metrics, NaN for reps a point does not have
     inertia: np.ndarray    #: (P,) the device inertia of each point, kg m²
@@ -68,7 +102,8 @@ def grid_configs(config_path, assignments, axes: list[tuple[str, np.ndarray]]):
     base = config_tables(config_path, assignments)      # the file is read once
     points = []
     for values in itertools.product(*(v for _, v in axes)):
-        sets = [f"{k}={v!r}" for k, v in zip(keys, (x.item() for x in values))]
+        plain = [x if isinstance(x, str) else x.item() for x in values]
+        sets = [f"{k}={v}" if isinstance(v, str) else f"{k}={v!r}" for k, v in zip(keys, plain)]
         tables = {t: dict(v) for t, v in base.items()}
         for item in sets:
             table, key, value = parse_assignment(item)
@@ -94,6 +129,17 @@ def run_point(config) -> tuple[np.ndarray, int]:
     return metric_row(session, len(session.reps)), len(session.reps)
 
 
+def _grid(axes, points) -> np.ndarray:
+    """The swept values of each point: floats, or objects where a key takes names."""
+    named = any(k in CHOICE_KEYS for k, _ in axes)
+    if not named:
+        return np.array([v for v, _ in points], dtype=float)
+    grid = np.empty((len(points), len(axes)), dtype=object)
+    for i, (values, _) in enumerate(points):
+        grid[i] = [v if isinstance(v, str) else float(v) for v in values]
+    return grid
+
+
 def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, progress=None) -> SweepResult:
     """The grid of `axes` ([(key, values)], one or two) around the config; see the module doc.
     A sweep of people (drive = person) has the per-person columns of `population`."""
@@ -108,7 +154,7 @@ def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, p
     if min(counts) < 0:  # people
         from .population import PERSON_COLUMNS
         return SweepResult(tuple(k for k, _ in axes), tuple(v for _, v in axes),
-                           np.array([v for v, _ in points], dtype=float), PERSON_COLUMNS,
+                           _grid(axes, points), PERSON_COLUMNS,
                            np.array(rows), np.array([c.device.inertia for _, c in points]))
     reps = max(counts)
     width = len(SESSION_METRICS) + reps * len(REP_METRICS)
@@ -116,7 +162,7 @@ def run_sweep(config_path, assignments, axes, *, workers=None, scheduler=None, p
     for i, row in enumerate(rows):
         table[i, :row.size] = row
     return SweepResult(tuple(k for k, _ in axes), tuple(v for _, v in axes),
-                       np.array([v for v, _ in points], dtype=float), metric_columns(reps), table,
+                       _grid(axes, points), metric_columns(reps), table,
                        np.array([c.device.inertia for _, c in points]))
 
 
@@ -143,12 +189,37 @@ def trend(x: np.ndarray, y: np.ndarray, *, rtol: float = 1e-9) -> str:
     return "mixed"
 
 
+def choice_trend(names, y: np.ndarray, *, rtol: float = 1e-9) -> str:
+    """How y differs between named choices: "flat", or "highest at NAME" (n/a with fewer
+    than two finite values)."""
+    y = np.asarray(y, float)
+    ok = np.isfinite(y)
+    if ok.sum() < 2:
+        return "n/a"
+    names, y = [n for n, good in zip(names, ok) if good], y[ok]
+    if np.ptp(y) <= rtol * max(np.max(np.abs(y)), 1e-300):
+        return "flat"
+    return f"highest at {names[int(np.argmax(y))]}"
+
+
 def trends(result: SweepResult) -> dict:
-    """For a one-key sweep: metric → trend along the swept key."""
+    """For a one-key sweep: metric → trend along the swept key (`trend`; `choice_trend`
+    for a key of named choices)."""
     if len(result.keys) != 1:
         return {}
     x = result.grid[:, 0]
+    if result.keys[0] in CHOICE_KEYS:
+        return {name: choice_trend(list(x), result.rows[:, j]) for j, name in enumerate(result.columns)}
     return {name: trend(x, result.rows[:, j]) for j, name in enumerate(result.columns)}
+
+
+def _axis(values) -> list | np.ndarray:
+    """Values to plot along x: the names as a list of strings (matplotlib's categories)."""
+    return [str(v) for v in values] if values.dtype == object else values
+
+
+def _label(key: str, value) -> str:
+    return f"{key} = {value}" if isinstance(value, str) else f"{key} = {value:g}"
 
 
 def sweep_figure(result: SweepResult, path) -> None:
@@ -169,9 +240,9 @@ def sweep_figure(result: SweepResult, path) -> None:
         (v, result.grid[:, 1] == v) for v in result.axes[1]]
     cmap = plt.get_cmap("viridis")
     for g, (value, sel) in enumerate(groups):
-        x = x_all[sel]
+        x = _axis(x_all[sel])
         color = cmap(g / max(len(groups) - 1, 1)) if value is not None else None
-        label = "" if value is None else f"{result.keys[1]} = {value:g}"
+        label = "" if value is None else _label(result.keys[1], value)
         def get(name, sel=sel):
             return result.rows[sel, cols[name]]
         axs[0, 0].plot(x, get("peak_omega"), "o-", ms=3, color=color, label=label or None)
@@ -210,8 +281,8 @@ def _person_sweep_figure(result: SweepResult, path) -> None:
         (v, result.grid[:, 1] == v) for v in result.axes[1]]
     for ax, name in zip(axs.flat, names):
         for value, sel in groups:
-            ax.plot(x_all[sel], result.rows[sel, result.columns.index(name)], "o-", ms=3,
-                    label=None if value is None else f"{result.keys[1]} = {value:g}")
+            ax.plot(_axis(x_all[sel]), result.rows[sel, result.columns.index(name)], "o-", ms=3,
+                    label=None if value is None else _label(result.keys[1], value))
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     for ax in axs[-1]:
