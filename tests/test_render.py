@@ -238,3 +238,58 @@ def test_strap_trajectory_handle_position_and_force_are_shown(seed):
     assert np.array_equal(near[0], near[1]) and not np.array_equal(near[0], far[0])
     overlay = Overlay(fake(0.0), np.array([0.0]), 640, 480)
     assert any(line.startswith("F = 50.0 N") for line in overlay._lines(0))
+
+
+def _strap_device(**keys):
+    from flywheel_mj.params import Device
+    return Device(mode="strap", strap_stiffness=2e5, strap_damping=500.0, **keys)
+
+
+def _webbing_pixels(device, thetas):
+    """Pixels of the strap's colour (orange: red well above blue, green above 0.4 red, which
+    the steel, the paint and the red marker all fail) at each θ, seen from behind the wheel
+    where the drum is in view, with the drawn strap itself (the tendon) hidden: what is left
+    is the wound strap that `flywheel_mj.render.drum` draws."""
+    import mujoco
+    from types import SimpleNamespace
+
+    from flywheel_mj.render.frames import Poser
+    from flywheel_mj.render.gl import make_renderer
+    model = compile_model(device)
+    zero = np.zeros(2)
+    poser = Poser(model, SimpleNamespace(device=device, x=zero, t=np.array([0.0, 1.0]), theta=zero))
+    cam = mujoco.MjvCamera()
+    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = [0.0, 0.06, 0.4], 0.6, -120.0, -15.0
+    option = mujoco.MjvOption()
+    option.flags[mujoco.mjtVisFlag.mjVIS_TENDON] = 0
+    counts = []
+    with make_renderer(model, width=160, height=120) as renderer:
+        for theta in thetas:
+            data = poser.set(float(theta), max(float(device.geometry.payout(theta)[0]), 0.0))
+            renderer.update_scene(data, camera=cam, scene_option=option)
+            poser.decorate(renderer.scene)
+            r, g, b = (c.astype(int) for c in np.moveaxis(renderer.render(), 2, 0))
+            counts.append(int(((r - b > 60) & (g > 0.4 * r)).sum()))
+    return counts
+
+
+def test_the_wound_roll_shrinks_as_the_strap_pays_out():
+    """A strap that winds on itself: the roll drawn round the shaft has the radius R(w) of its
+    last wound turn, so it covers fewer pixels as the pull unwinds it, and none once the
+    anchor turns round the shaft (nothing wound); a plain drum draws no roll."""
+    device = _strap_device(strap_thickness=0.01)
+    te = device.geometry.theta_end
+    full, half, arc = _webbing_pixels(device, (0.0, 0.5 * te, te + 0.5 * math.pi))
+    assert full > half > 0 and arc == 0
+    assert _webbing_pixels(_strap_device(), (0.0,)) == [0]
+
+
+def test_the_cone_is_drawn_and_its_wound_part_follows_the_strap():
+    """A conical drum narrowing from the anchor (r0 = 0.12 m) to the wound end (0.06 m): the
+    strap covers the cone from the anchor's end up to the fraction w/θ_end of its length, so
+    the orange part shrinks as the pull unwinds it and is gone over the anchor's half turn,
+    while the cone itself (steel) is drawn in every pose."""
+    device = _strap_device(wound_radius=0.06)
+    te = device.geometry.theta_end
+    full, half, arc = _webbing_pixels(device, (0.0, 0.5 * te, te + 0.5 * math.pi))
+    assert full > half > 0 and arc == 0

@@ -140,23 +140,42 @@ class Poser:
             mujoco.mj_tendon(model, self.data)
             self.home_length = float(self.data.ten_length[self.visual])
             model.tendon_stiffness[self.visual] = 1e-9
+        # The strap leaves the drum at the radius of its last wound turn (render/drum.py).
+        self.drum = None
+        if self.strap_mode:
+            from .drum import DrumDrawing
+            self.drum = DrumDrawing(model, self.device, self.data)
+        self.theta = 0.0
 
     def set(self, theta: float, x: float | None = None):
         """Pose the device at wheel angle `theta` (rad) and handle position `x` (m; default
         r·θ, the strap paid out by a rigid strap); returns the ``MjData``."""
+        self.theta = float(theta)
         self.data.qpos[self.hinge] = theta
         if self.slide is not None:
             x = self.radius * theta if x is None else x
             self.data.qpos[self.slide] = x
+        if self.drum is not None and self.drum.site is not None:
+            self.model.site_pos[self.drum.site] = self.drum.exit_site(theta)
+        self._mujoco.mj_forward(self.model, self.data)
         if self.visual is not None:
             if self.strap_mode:
+                # the drawn length is the straight line from the exit to the handle; it sags
+                # by what the strap is paid out beyond the handle, p(θ) − x (slack), and is
+                # straight (the deadband's end just below the length) when taut
                 from ..strap import paid_out
-                rest = self.home_length + float(paid_out(theta, self.device))
+                slack = float(paid_out(theta, self.device)) - (x or 0.0)
+                rest = float(self.data.ten_length[self.visual]) + (slack if slack > 0 else -1e-6)
             else:  # rigid mode: the drawn strap is always taut
                 rest = self.home_length + (x or 0.0) - 1e-6
             self.model.tendon_lengthspring[self.visual] = [0.0, rest]
-        self._mujoco.mj_forward(self.model, self.data)
         return self.data
+
+    def decorate(self, scene) -> None:
+        """Add what the model does not hold to `scene` after ``update_scene``: the wound strap
+        as a roll or on a cone (`flywheel_mj.render.drum`)."""
+        if self.drum is not None:
+            self.drum.decorate(scene, self.theta)
 
 
 def model_for(traj, model):
@@ -217,6 +236,7 @@ def _generate(poser, cam, width, height, thetas, xs, progress):
         for k, theta in enumerate(thetas):
             x = None if xs is None else float(xs[k])
             renderer.update_scene(poser.set(float(theta), x), camera=cam)
+            poser.decorate(renderer.scene)
             frame = renderer.render()
             if progress is not None:
                 progress(k + 1, total)
