@@ -35,7 +35,8 @@ def register(subparsers) -> None:
     sweep = kinds.add_parser("sweep", help="one or two numeric device/workout keys over a grid (MuJoCo)")
     sweep.add_argument("--vary", metavar="KEY=START:STOP:N", action="append", required=True,
                        help="a key and its N values, linearly spaced (repeat once for a 2-D grid), "
-                            "e.g. inertia=0.05:0.3:26")
+                            "e.g. inertia=0.05:0.3:26 or strap_thickness=0:0.002:5; a key of names "
+                            "takes a list, turnaround=anchor,kink")
     _add_common(sweep, "out/sweep")
     sweep.set_defaults(handler=run_sweep_command)
 
