@@ -35,10 +35,16 @@ from flywheel_mj.reference.strap_closed_form import (critical_damping, damped_fr
                                                      natural_frequency, rigid_limit,
                                                      rigid_torque_profile)
 
-# The seed-like strap scenario, every value explicit (the Device defaults may move).
+# The seed-like strap scenario, every value explicit (the Device defaults may move); the
+# textbook yo-yo (turnaround = "kink", the strap's lever arm jumping from +r to −r) on a
+# plain drum, whose numbers these tests were set by (the anchor's half turn, the build-up
+# and the cone: tests/test_pulley_reference.py).
 DEV = Device(inertia=0.18, damping=0.03, friction=0.02, pulley_radius=0.12, handle_mass=0.2,
              strap_stiffness=2e4, strap_damping=50.0, strap_length=1.5, mode="strap",
-             strap_model="tension")
+             strap_model="tension", turnaround="kink", strap_thickness=0.0)
+#: A pose far from the housing's stop (x ≥ 0): θ0 with p = r·θ0 = 0.3 m, for the tests of the
+#: free strap's closed forms (which know no stop; the closed form is the same at any θ0).
+AWAY = dict(theta0=2.5, x0=0.3)
 PULLS = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))       # 15 N = 1.8 N m / 0.12 m
 T8 = np.arange(8001) * 1e-3
 LOSSLESS = DEV.replace(damping=0.0, friction=0.0, strap_model="linear")
@@ -121,8 +127,10 @@ def test_constant_pull_matches_the_linear_closed_form(b, model):
 def test_release_from_a_stretch_matches_the_linear_closed_form(b):
     dev = DEV.replace(damping=b, friction=0.0, strap_model="linear")
     t = np.linspace(0.0, 0.5, 5001)
-    sol = solve_strap(dev, zero_profile(), t, x0=0.01, strap_length=math.inf)
-    exact = linear_strap_response(dev, t[::5], x0=0.01)
+    sol = solve_strap(dev, zero_profile(), t, x0=AWAY["x0"] + 0.01, theta0=AWAY["theta0"],
+                      strap_length=math.inf)
+    exact = linear_strap_response(dev, t[::5], x0=AWAY["x0"] + 0.01, theta0=AWAY["theta0"])
+    assert sol.x.min() > 0.1 and not sol.stop_force.any()
     for name in ("x", "v", "theta", "omega", "tension"):
         assert rel_err(getattr(sol, name)[::5], getattr(exact, name)) < 1e-9, name
     # D_s = ∫ c ṡ² dt: Simpson on the 1e-4 s output, error ~(2 ω_n h)⁴/180 = 1e-7
@@ -149,7 +157,8 @@ def test_tension_rings_at_the_closed_form_frequency(c):
     wd, zeta = damped_frequency(dev), damping_ratio(dev)
     t_end = 0.2 if c == 0 else 0.08                     # ζ = 0.4: amplitude e^-10 at 0.08 s
     t = np.arange(int(round(t_end / 1e-5)) + 1) * 1e-5
-    sol = solve_strap(dev, zero_profile(), t, x0=0.01, strap_length=math.inf)
+    sol = solve_strap(dev, zero_profile(), t, x0=AWAY["x0"] + 0.01, theta0=AWAY["theta0"],
+                      strap_length=math.inf)
     zc = zero_crossings(t, sol.tension)
     assert zc.size >= 8
     half_period = np.polyfit(np.arange(zc.size), zc, 1)[0]
@@ -158,7 +167,8 @@ def test_tension_rings_at_the_closed_form_frequency(c):
         assert wd == natural_frequency(dev)
     else:
         period = 2 * math.pi / wd
-        pair = solve_strap(dev, zero_profile(), [0.011, 0.011 + period], x0=0.01, strap_length=math.inf)
+        pair = solve_strap(dev, zero_profile(), [0.011, 0.011 + period], x0=AWAY["x0"] + 0.01,
+                           theta0=AWAY["theta0"], strap_length=math.inf)
         assert pair.tension[1] / pair.tension[0] == pytest.approx(
             math.exp(-2 * math.pi * zeta / math.sqrt(1 - zeta ** 2)), rel=1e-7)
 
@@ -172,7 +182,7 @@ def test_energy_balance_closes(seed_runs, model):
     assert np.max(np.abs(sol.energy_residual)) < 1e-9 * scale
     assert sol.work[-1] == pytest.approx(
         sol.kinetic_handle[-1] + sol.kinetic_wheel[-1] + sol.potential[-1]
-        + sol.dissipated_strap[-1] + sol.dissipated_axle[-1], rel=1e-9)
+        + sol.dissipated_strap[-1] + sol.dissipated_axle[-1] + sol.work_stop[-1], rel=1e-9)
     for d in (sol.dissipated_strap, sol.dissipated_axle):      # D_s ≥ 0 in every phase
         assert d[0] == 0.0 and np.all(np.diff(d) >= -1e-12 * scale)
     assert sol.turnarounds.size == 2 and sol.stuck.any()
@@ -222,19 +232,25 @@ def test_yoyo_turnaround(seed_runs):
 
 
 def test_slack_strap_transmits_no_force():
-    """Handle thrown toward the pulley (v0 < 0), F = 0: slack throughout, the handle
-    coasts at exactly v0, the wheel coasts as the bare wheel (closed form)."""
-    t = np.linspace(0.0, 3.0, 3001)
+    """Handle thrown toward the pulley (v0 < 0) from 1.19 m with p = 1.2 m, F = 0, for
+    2.5 s (it stays clear of the housing): slack throughout, the handle coasts at exactly
+    v0, the wheel coasts as the bare wheel (closed form)."""
+    t = np.linspace(0.0, 2.5, 2501)
+    th0 = 10.0                                                   # p = r·θ0 = 1.2 m
     for w0 in (0.0, 3.0):
-        sol = solve_strap(DEV, zero_profile(), t, x0=0.0, v0=-0.4, omega0=w0)
-        assert sol.slack.all() and np.all(sol.tension == 0.0) and sol.n_events <= 1
-        assert np.all(sol.v == -0.4) and np.allclose(sol.x, -0.4 * t, rtol=0, atol=1e-14)
+        sol = solve_strap(DEV, zero_profile(), t, x0=1.19, v0=-0.4, omega0=w0, theta0=th0)
+        assert sol.slack.all() and np.all(sol.tension == 0.0)
+        assert {k for _, k in sol.events} <= {"turnaround"} and sol.n_events <= 1
+        # x advances by v·h each step (the matrix exponential's steps, n of them): round-off
+        # of n additions, n·ε·max|x|
+        atol = t.size * np.finfo(float).eps * 1.19
+        assert np.all(sol.v == -0.4) and np.allclose(sol.x, 1.19 - 0.4 * t, rtol=0, atol=atol)
         th, w = coastdown(t, inertia=DEV.inertia, damping=DEV.damping, friction=DEV.friction, omega0=w0)
         assert np.max(np.abs(sol.omega - w)) <= 1e-10 * max(w0, 1.0)
-        assert np.max(np.abs(sol.theta - th)) <= 1e-10 * max(th.max(), 1.0)
+        assert np.max(np.abs(sol.theta - th0 - th)) <= 1e-10 * max(th.max(), 1.0)
         assert np.all(sol.dissipated_strap == 0.0) and np.all(sol.work == 0.0)
         if w0 == 0:
-            assert sol.stuck.all() and np.all(sol.theta == 0.0)
+            assert sol.stuck.all() and np.all(sol.theta == th0)
 
 
 def test_stiff_strap_converges_to_the_rigid_limit():

@@ -40,6 +40,7 @@ geometry's.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -196,3 +197,68 @@ class PulleyGeometry:
     def full_wind(self) -> tuple[float, float]:
         """The wheel angles at which the strap is fully wound (p = 0), rad: 0 and `span`."""
         return 0.0, self.span
+
+    # -- the law as smooth pieces along θ, for an event-driven solver -------------------------
+
+    def segments(self) -> tuple["Segment", ...]:
+        """The law cut into the stretches of θ on which it is one smooth formula, in order,
+        covering the whole line: the stop's extensions (p = R_w·θ below 0, p = −R_w·(θ − span)
+        above span, the strap stretched past its full wind), the wound sides, and the anchor's
+        half turn cut at its middle θ_end + π/2 (the handle's farthest point, the turnaround).
+        Neighbours with one and the same formula are merged (a plain drum: the stop's
+        extension is the drum's own line). Each boundary is named by `Segment.kind_hi`:
+        "turnaround" (the kink's θ_end, the anchor's θ_end + π/2), "join" (elsewhere)."""
+        r0, length, kappa, te, rw = self.r0, self.length, self.kappa, self.theta_end, self.wound_radius
+        inf = math.inf
+        if self.turnaround == "kink":
+            pieces = [Segment(-inf, 0.0, "poly", 0.0, 0.0, rw, 0.0),
+                      Segment(0.0, te, "poly", 0.0, 0.0, rw, -kappa, "turnaround"),
+                      Segment(te, 2.0 * te, "poly", te, length, -r0, -kappa),
+                      Segment(2.0 * te, inf, "poly", 2.0 * te, 0.0, -rw, 0.0)]
+        else:
+            mid, back = te + 0.5 * math.pi, te + math.pi
+            pieces = [Segment(-inf, 0.0, "poly", 0.0, 0.0, rw, 0.0),
+                      Segment(0.0, te, "poly", 0.0, 0.0, rw, -kappa),
+                      Segment(te, mid, "arc", te, length, r0, 0.0, "turnaround"),
+                      Segment(mid, back, "arc", te, length, r0, 0.0),
+                      Segment(back, self.span, "poly", back, length, -r0, -kappa),
+                      Segment(self.span, inf, "poly", self.span, 0.0, -rw, 0.0)]
+        merged = [pieces[0]]
+        for seg in pieces[1:]:
+            last = merged[-1]
+            if last.kind == seg.kind == "poly" and last.c2 == seg.c2 == 0.0 and last.c1 == seg.c1:
+                merged[-1] = dataclasses.replace(last, hi=seg.hi, kind_hi=seg.kind_hi)
+            else:
+                merged.append(seg)
+        return tuple(merged)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One smooth stretch lo ≤ θ ≤ hi (rad) of the law. kind "poly": p = c0 + c1·u + c2·u²/2
+    with u = θ − theta_a (m, m/rad, m/rad²); kind "arc": p = c0 + c1·sin(θ − theta_a) (the
+    anchor's half turn: c0 = L, c1 = r0). kind_hi: what its upper boundary is ("turnaround"
+    or "join")."""
+
+    lo: float
+    hi: float
+    kind: str
+    theta_a: float
+    c0: float
+    c1: float
+    c2: float
+    kind_hi: str = "join"
+
+    @property
+    def linear(self) -> bool:
+        """p is linear in θ here (a plain drum's side or the stop's extension)."""
+        return self.kind == "poly" and self.c2 == 0.0
+
+    def payout(self, theta):
+        """(p, p′, p″) of this stretch's formula at θ (rad; any shape, continued past its ends)."""
+        u = np.asarray(theta, dtype=float) - self.theta_a
+        if self.kind == "arc":
+            s, c = np.sin(u), np.cos(u)
+            return self.c0 + self.c1 * s, self.c1 * c, -self.c1 * s
+        return (self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u,
+                np.full_like(u, self.c2))
