@@ -37,6 +37,7 @@ from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP, STRAP_LEVER_ARM, ST
                     STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_TENSION, STRAP_TORQUE, USER_FORCE,
                     USER_TORQUE, compile_model)
 from .params import Device, ParameterError, Simulation, check_input_range
+from . import plugin
 from .errors import SimulationDiverged
 from .profiles import seed_workout
 from .trajectory import StrapTrajectory, Trajectory
@@ -58,8 +59,9 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 #: Offsets in a plugin instance's state (plugin/stage.h): the last step's stage-weighted
 #: quantities start at 2 + n for an instance accumulating n of them.
-LAST_INPUT = 2 + 1  # flywheel.input: the applied force
-LAST_STRAP = 2 + 3  # flywheel.strap: the tension, the torque on the wheel, k·s + c·ṡ
+LAST_INPUT = plugin.state_index(plugin.INPUT_PLUGIN, "last")  # flywheel.input: the applied force
+#: flywheel.strap: the tension, the torque on the wheel, k·s + c·ṡ, the end stop's force
+LAST_STRAP = plugin.state_index(plugin.STRAP_PLUGIN, "last")
 
 
 @dataclass(frozen=True)
@@ -113,7 +115,8 @@ class Layout:
     @property
     def strap_record(self) -> int:
         """Index, in a full physics state, of the strap's stage-weighted tension over the
-        last step (N); its torque on the wheel (N m) and k·s + c·ṡ (N) follow."""
+        last step (N); its torque on the wheel (N m), k·s + c·ṡ (N) and the end stop's
+        force on the handle (N) follow."""
         return self.state_plugin + self.strap_state + LAST_STRAP
 
 
@@ -501,6 +504,7 @@ def simulate(device: Device = Device(), profile: Any = None,
         sim=sim, windows=windows, meta=meta, x=qpos[:, lay.handle_qpos].copy(),
         v=qvel[:, lay.handle_dof].copy(), force_user=u, force_step=applied,
         tension_step=states[1:, record].copy(), tau_step=states[1:, record + 1].copy(),
+        stop_step=states[1:, record + 3].copy(),
         stretch=sensors[:, lay.sensors[STRAP_STRETCH]].copy(),
         stretch_rate=sensors[:, lay.sensors[STRAP_STRETCH_RATE]].copy(),
         paid_out=sensors[:, lay.sensors[STRAP_PAID_OUT]].copy(), tension=tension)

@@ -5,15 +5,25 @@ The right-hand side of the device is smooth except at four kinds of event:
 - ``stop``: the slipping wheel reaches ω = 0 (the Coulomb torque −τ_c·sign ω jumps);
 - ``breakaway``: the stuck wheel's torque reaches τ_c in magnitude (it starts to slip);
 - ``slack`` / ``taut``: the strap's k·s + c·ṡ crosses 0 (the tension's slope jumps);
-- ``turnaround``: θ crosses θ_end = L/r (ṡ jumps by 2r|ω|, the damper's tension with it).
+- ``turnaround`` (``turnaround = "kink"`` only): θ crosses θ_end (the lever arm jumps from
+  +R to −R, ṡ by 2R|ω|, the damper's tension with it);
+- ``join`` (``turnaround = "anchor"`` with κ ≠ 0 only: a strap that builds up or a cone): θ
+  crosses θ_end or θ_end + π, where the anchor's half turn meets the drum and p″ jumps by
+  κ. On a plain drum p is C2 there and RK4 keeps its order without them, so they are not
+  located;
+- ``end_stop`` / ``end_release``: the handle's x crosses 0, where the joint limit of
+  `handle_slide` (the housing's end stop) switches on, or off (its force jumps by the
+  limit's damping term). The limit's own force reaching 0 while x < 0 (a kink of the
+  force, not a jump) is not located: MuJoCo's limit cannot be continued past it.
 
 A fixed step that straddles one is first order at best. `EventStepper.step` takes a grid
 step from a saved state; where the step's end state shows an event inside it, it goes back
 to the start and locates the event on the branch the step started on, continued smoothly
 past the event (the slipping wheel as a constant torque −τ_c·sign ω₀ with the friction
 constraint off; the stuck wheel with the friction raised out of reach; the strap's taut or
-slack law and its side held by the plugin's branch locks). The event time is the root of
-the event function (ω; |τ| − τ_c; k·s + c·ṡ; θ − θ_end) over the sub-step length, found by
+slack law, or the piece of the winding law, held by the plugin's branch locks; the
+handle free of the end stop, its limit off). The event time is the root of
+the event function (ω; |τ| − τ_c; k·s + c·ṡ; θ − the join; x) over the sub-step length, found by
 the Illinois method from MuJoCo's own sub-steps to a few ulps of dt. The stepper steps
 exactly to it with a shortened ``opt.timestep`` (and the friction constraint's time
 constant scaled with it), applies the event (a stop sets ω = 0 exactly), and finishes the
@@ -32,8 +42,12 @@ import math
 import mujoco
 import numpy as np
 
-from .model import (HINGE, INPUT_SLOTS, STRAP_LOCK_SLOT, STRAP_TORQUE, STRAP_UNCLIPPED, USER_TORQUE,
-                    strap_config)
+from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP_LOCK_SLOT, STRAP_TORQUE, STRAP_UNCLIPPED,
+                    USER_TORQUE, strap_config)
+from .reference.pulley import ARC, FIRST, SECOND, PulleyGeometry
+
+#: The piece lock's value (userdata slot STRAP_LOCK_SLOT + 1) of each piece of the law.
+PIECE_LOCK = {FIRST: -1.0, SECOND: 1.0, ARC: 2.0}
 
 #: |ω| at or below this counts as stuck (rad/s): the no-slip pass holds a stuck wheel to
 #: ~1e-19 rad/s, a located stop sets ω = 0 exactly, and no slipping wheel of the
@@ -73,10 +87,19 @@ class EventStepper:
         self.uslot = INPUT_SLOTS[layout.actuator_name(actuator)]  # in userdata
         self.slot = model.nu + self.uslot                          # in a control row
         self.strap = strap
+        self.slide_qpos = int(model.joint(HANDLE_SLIDE).qposadr[0])
+        self.slide_joint = int(model.joint(HANDLE_SLIDE).id)
+        self.slide_limited = bool(model.jnt_limited[self.slide_joint])
+        self.joins: tuple[float, ...] = ()
         if strap:
             config = strap_config(model)
-            self.theta_end = float(config["length"]) / float(config["radius"])
+            self.geometry = geometry_of(config)
+            self.theta_end = self.geometry.theta_end
             self.tension_model = config["model"] == "tension"
+            if self.geometry.turnaround == "kink":
+                self.joins = (self.theta_end,)
+            elif self.geometry.kappa != 0.0:
+                self.joins = self.geometry.joins()
         self.g_adr = int(model.sensor(STRAP_UNCLIPPED).adr[0])
         # the torque on the wheel other than friction: the user's (rigid mode) and the strap's
         self.torque_adr = [int(model.sensor(STRAP_TORQUE).adr[0])]
@@ -123,8 +146,15 @@ class EventStepper:
             blip_taut = (ga < 0.0) & (gb < 0.0) & (tbar > 0.0) if self.tension_model else none
             out["slack"] = (crossing & (ga > 0.0)) | blip_slack
             out["taut"] = (crossing & (ga < 0.0)) | blip_taut
-            out["turnaround"] = ((np.asarray(a["theta"]) - self.theta_end)
-                                 * (np.asarray(b["theta"]) - self.theta_end) < 0.0)
+            ta, tb = np.asarray(a["theta"]), np.asarray(b["theta"])
+            crossed = none.copy()
+            for join in self.joins:
+                crossed |= (ta - join) * (tb - join) < 0.0
+            out["turnaround" if self.geometry.turnaround == "kink" else "join"] = crossed
+        if self.slide_limited:
+            xa, xb = np.asarray(a["x"]), np.asarray(b["x"])
+            out["end_stop"] = (xa >= 0.0) & (xb < 0.0)
+            out["end_release"] = (xa < 0.0) & (xb >= 0.0)
         return out
 
     def detect(self, a: dict, b: dict) -> list[str]:
@@ -153,6 +183,7 @@ class EventStepper:
                 "theta": states[:, lay.state_qpos + self.qpos],
                 "g": sensors[:, self.g_adr] if self.strap else np.zeros(len(states)),
                 "torque": sensors[:, self.torque_adr].sum(axis=1),
+                "x": states[:, lay.state_qpos + self.slide_qpos],
                 "tbar": states[:, rec], "gbar": states[:, rec + 2]}
 
     def sample(self, data: mujoco.MjData) -> dict:
@@ -209,13 +240,14 @@ class EventStepper:
                 records.append((tau, self._records(data)))
             if kind == "stop":
                 data.qvel[self.dof] = 0.0
-            if kind == "turnaround":
-                # At θ = θ_end itself the law takes the old side; the rest of the step is on
-                # the new one (θ moves away from θ_end), so hold the new side for it.
-                self.post_side = -1.0 if a["theta"] > self.theta_end else 1.0
+            if kind in ("turnaround", "join"):
+                # The rest of the step is on the piece past the join (θ moves away from
+                # it; the root may leave θ on the join itself): hold it, so that no stage
+                # near the join takes the old one.
+                self.post_piece = PIECE_LOCK[self._next_piece(a["theta"], b["theta"])]
             self.log.append((k * h + offset + tau, kind))
             offset += tau
-        self.post_side = 0.0
+        self.post_piece = 0.0
         data.time = t_start + h
         self._write_records(data, records)
 
@@ -276,8 +308,11 @@ class EventStepper:
     def _event_value(self, kind, data, k, offset, held_torque) -> float:
         if kind == "stop":
             return float(data.qvel[self.dof])
-        if kind == "turnaround":
-            return float(data.qpos[self.qpos]) - self.theta_end
+        if kind in ("turnaround", "join"):
+            theta = float(data.qpos[self.qpos])
+            return theta - self._join_of(theta)
+        if kind in ("end_stop", "end_release"):
+            return float(data.qpos[self.slide_qpos])
         # only the breakaway's event function reads the input (the wheel's torque)
         self._set_input(data, k, offset, held_torque, exact=kind == "breakaway")
         mujoco.mj_forward(self.model, data)
@@ -298,19 +333,40 @@ class EventStepper:
                 m.dof_frictionloss[s.dof] = HOLD_FRICTION
             elif self.kind in ("slack", "taut"):
                 s.lock_law = 1.0 if self.kind == "slack" else -1.0  # the branch it leaves
-            elif self.kind == "turnaround":
-                s.lock_side = 1.0 if self.a["theta"] > s.theta_end else -1.0
+            elif self.kind in ("turnaround", "join"):
+                s.lock_piece = PIECE_LOCK[int(s.geometry.piece(self.a["theta"]))]
+                s.join = s._join_of(self.a["theta"])
+            elif self.kind == "end_stop":
+                m.jnt_limited[s.slide_joint] = 0  # the free handle, continued past x = 0
 
         def __exit__(self, *exc):
             s, d, m = self.s, self.data, self.s.model
             m.dof_frictionloss[s.dof] = s.frictionloss
+            m.jnt_limited[s.slide_joint] = s.slide_limited
             d.qfrc_applied[s.dof] = 0.0
-            s.lock_law = s.lock_side = 0.0
+            s.lock_law = s.lock_piece = 0.0
+            s.join = None
             return False
 
-    lock_law = 0.0   # the strap's tension law held during a location (plugin branch lock)
-    lock_side = 0.0  # the strap's side held during a location
-    post_side = 0.0  # the side held for the rest of a grid step after a turnaround
+    lock_law = 0.0    # the strap's tension law held during a location (plugin branch lock)
+    lock_piece = 0.0  # the piece of the winding law held during a location
+    post_piece = 0.0  # the piece held for the rest of a grid step after a join
+    join: float | None = None  # the join being located
+
+    def _next_piece(self, theta_a: float, theta_b: float) -> int:
+        """The piece past the join crossed from θ_a towards θ_b (rad)."""
+        start = int(self.geometry.piece(theta_a))
+        up = theta_b > theta_a
+        if self.geometry.turnaround == "kink":
+            return SECOND if up else FIRST
+        order = (FIRST, ARC, SECOND)
+        return order[min(max(order.index(start) + (1 if up else -1), 0), 2)]
+
+    def _join_of(self, theta: float) -> float:
+        """The join being located, or the join nearest to θ (rad)."""
+        if self.join is not None:
+            return self.join
+        return min(self.joins, key=lambda j: abs(theta - j))
 
     def _branch(self, data, kind, a):
         return self._Branch(self, data, kind, a)
@@ -350,7 +406,7 @@ class EventStepper:
                 data.userdata[self.uslot] = (4.0 * u[1] - 3.0 * u[0] - u[2]) / length
                 data.userdata[self.uslot + 1] = 2.0 * (u[0] - 2.0 * u[1] + u[2]) / (length * length)
         data.userdata[STRAP_LOCK_SLOT] = self.lock_law
-        data.userdata[STRAP_LOCK_SLOT + 1] = self.lock_side or self.post_side
+        data.userdata[STRAP_LOCK_SLOT + 1] = self.lock_piece or self.post_piece
 
     def _stage_values(self, k, offset, length):
         """u at the sub-step's start, middle and end (the grid step's own values where they
@@ -389,8 +445,7 @@ class EventStepper:
     def _records(self, data) -> np.ndarray:
         mujoco.mj_getState(self.model, data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         inp, strap = self._record_slots()
-        return np.array([self.state[inp], self.state[strap], self.state[strap + 1],
-                         self.state[strap + 2]])
+        return np.array([self.state[inp], *self.state[strap:strap + 4]])
 
     def _write_records(self, data, records) -> None:
         """The grid step's stage-weighted input, tension and strap torque: the sub-steps'
@@ -401,5 +456,16 @@ class EventStepper:
         state = np.empty(self.lay.nstate)
         mujoco.mj_getState(self.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         inp, strap = self._record_slots()
-        state[inp], state[strap], state[strap + 1], state[strap + 2] = total
+        state[inp] = total[0]
+        state[strap:strap + 4] = total[1:]
         mujoco.mj_setState(self.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+
+
+def geometry_of(config: dict[str, str]) -> PulleyGeometry:
+    """The winding law of a compiled model's strap, from its plugin config attributes."""
+    wound = config.get("wound_radius", "")
+    return PulleyGeometry.build(
+        pulley_radius=float(config["radius"]), strap_length=float(config["length"]),
+        strap_thickness=float(config.get("thickness") or 0.0),
+        wound_radius=float(wound) if wound else None,
+        turnaround=config.get("turnaround") or "anchor")

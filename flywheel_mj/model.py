@@ -44,7 +44,7 @@ STRAP_TORQUE = "strap_torque"  #: the strap's torque on the wheel, N m
 STRAP_UNCLIPPED = "strap_unclipped_tension"  #: k·s + c·ṡ, N (negative while slack)
 #: userdata slots (a, b, v_max, hold) of each user actuator's input (see models/flywheel.xml).
 INPUT_SLOTS = {USER_TORQUE: 0, USER_FORCE: 4}
-#: userdata slots of the strap's branch locks (tension law, side; models/README.md).
+#: userdata slots of the strap's branch locks (tension law, piece; models/README.md).
 STRAP_LOCK_SLOT = 8
 
 
@@ -76,8 +76,9 @@ def build_spec(device: Device = Device()) -> mujoco.MjSpec:
 
     ``device.mode`` = "rigid": the user torque acts on the axle and the strap carries no
     force (its stiffness and damping are 0: the case the 1-DOF ODE describes). "strap": the
-    strap plugin's T = max(0, k·s + c·ṡ) (or the linear law) with the yo-yo turnaround
-    couples the handle to the pulley.
+    strap plugin's T = max(0, k·s + c·ṡ) (or the linear law) couples the handle to the
+    pulley through the winding law of `device.geometry` (the plugin's ``thickness``,
+    ``wound_radius`` (written only when the device gives one) and ``turnaround``).
     """
     from . import plugin
     plugin.load()
@@ -107,10 +108,15 @@ def build_spec(device: Device = Device()) -> mujoco.MjSpec:
 
     strap = strap_instance(spec)
     taut = device.mode == "strap"
-    strap.config = {**strap.config, "radius": repr(r), "length": repr(device.strap_length),
-                    "stiffness": repr(device.strap_stiffness if taut else 0.0),
-                    "damping": repr(device.strap_damping if taut else 0.0),
-                    "model": device.strap_model}
+    config = {**strap.config, "radius": repr(r), "length": repr(device.strap_length),
+              "stiffness": repr(device.strap_stiffness if taut else 0.0),
+              "damping": repr(device.strap_damping if taut else 0.0),
+              "model": device.strap_model, "thickness": repr(float(device.strap_thickness)),
+              "turnaround": device.turnaround}
+    config.pop("wound_radius", None)
+    if device.wound_radius is not None:
+        config["wound_radius"] = repr(float(device.wound_radius))
+    strap.config = config
     return spec
 
 

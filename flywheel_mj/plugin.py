@@ -1,7 +1,8 @@
 """The package's MuJoCo engine plugins: find the compiled library and register it.
 
-`flywheel.strap` (the strap's passive force with the yo-yo turnaround, and its tension,
-stretch, stretch-rate and paid-out sensors) and `flywheel.input` (an actuator whose input
+`flywheel.strap` (the strap's passive force with its winding law: a drum whose radius may
+grow with the turns or along a cone, and the anchor's half turn or the textbook kink at
+the turnaround; and its tension, stretch, stretch-rate, paid-out and lever-arm sensors) and `flywheel.input` (an actuator whose input
 RK4's stages see at their own times, with an optional force-velocity factor) are C code in
 ``plugin/``, compiled into ``flywheel_mj/_plugin*.so`` by ``pip install``. `load` registers
 them with the engine; it is the package's ``mujoco.plugins`` entry point, which ``import
@@ -26,8 +27,8 @@ STRAP_PLUGIN = "flywheel.strap"
 INPUT_PLUGIN = "flywheel.input"
 #: Their config attributes, in the order the plugins declare them (plugin/strap.c, input.c).
 STRAP_ATTRIBUTES = ("hinge", "slide", "radius", "length", "stiffness", "damping", "model",
-                    "userdata")
-INPUT_ATTRIBUTES = ("userdata",)
+                    "userdata", "thickness", "wound_radius", "turnaround")
+INPUT_ATTRIBUTES = ("userdata", "person")
 
 _handle: ctypes.CDLL | None = None
 
@@ -87,3 +88,18 @@ def _running_version(lib: ctypes.CDLL) -> str:
         return _version(int(ctypes.CDLL(None).mj_version()))
     except (AttributeError, OSError):
         return "of another version"
+
+
+def state_index(plugin_name: str, what: str) -> int:
+    """The index of record `what` in an instance's plugin state, as the compiled library
+    lays it out (``flywheel_mj_state_index`` in plugin/register.c): for `STRAP_PLUGIN`
+    "last" (the last step's stage-weighted tension; the torque on the wheel, k·s + c·ṡ and
+    the end stop's force follow) and "nstate"; for `INPUT_PLUGIN` "last" (the force),
+    "phase", "rep", "xmax" (the person) and "nstate". Raises KeyError for another name."""
+    lib = load()
+    fn = lib.flywheel_mj_state_index
+    fn.restype, fn.argtypes = ctypes.c_int, [ctypes.c_char_p, ctypes.c_char_p]
+    index = int(fn(plugin_name.encode(), what.encode()))
+    if index < 0:
+        raise KeyError(f"{plugin_name} keeps no record {what!r} in its plugin state")
+    return index

@@ -204,12 +204,14 @@ class StrapTrajectory(Trajectory):
     F̄_k, T̄_k and τ̄_k the user force, tension and strap torque applied over step k
     (stage-weighted) and v̄_k, ω̄_k the step's mean speeds,
 
-    - user work W = Σ h·F̄_k·v̄_k; the handle gets exactly ΔK_h = Σ h·(F̄_k − T̄_k)·v̄_k;
+    - user work W = Σ h·F̄_k·v̄_k; the handle gets exactly ΔK_h = Σ h·(F̄_k − T̄_k + S̄_k)·v̄_k,
+      S̄_k the end stop's force (the handle's joint limit at x = 0; 0 away from it), whose
+      share D_stop = −Σ h·S̄_k·v̄_k is the stop's;
     - energy into the strap Σ h·(T̄_k·v̄_k − τ̄_k·ω̄_k); its dissipation D_s is that minus
       ΔU (U = ½k·max(s, 0)², or ½k·s² for the linear strap);
     - axle dissipation D_a = −Σ h·τ_f,k·ω̄_k with τ_f,k = I·Δω/h − τ̄_k.
 
-    So W = ΔK_h + ΔK_w + ΔU + D_s + D_a closes to round-off, and the integrator's error
+    So W = ΔK_h + ΔK_w + ΔU + D_s + D_a + D_stop closes to round-off, and the integrator's error
     shows where it belongs: in D_s, which for the linear strap must equal ∫c·ṡ² dt (a
     test checks that it converges to it at the integrator's order).
 
@@ -229,6 +231,9 @@ class StrapTrajectory(Trajectory):
     stretch_rate: np.ndarray = field(default_factory=_no_samples)  #: ṡ, m/s
     tension: np.ndarray = field(default_factory=_no_samples)      #: strap tension T at the samples, N
     paid_out: np.ndarray = field(default_factory=_no_samples)     #: paid-out strap length p(θ), m
+    #: (N,) the end stop's force on the handle over each step, N (≥ 0, pushing out of the
+    #: housing; empty: no stop acted, as for a trajectory without one)
+    stop_step: np.ndarray = field(default_factory=_no_samples)
 
     @property
     def v_mid(self) -> np.ndarray:
@@ -279,9 +284,18 @@ class StrapTrajectory(Trajectory):
         return into - (self.potential - self.potential[0])
 
     @property
+    def dissipated_stop(self) -> np.ndarray:
+        """Cumulative energy taken by the end stop (the handle's joint limit), −Σ h·S̄_k·v̄_k
+        with S̄_k its stage-weighted force, J (what it still stores while the handle is in
+        it included: 0 again once the handle is out)."""
+        if len(self.stop_step) == 0:
+            return np.zeros(len(self.t))
+        return np.concatenate(([0.0], np.cumsum(-self.dt * self.stop_step * self.v_mid)))
+
+    @property
     def dissipated(self) -> np.ndarray:
-        """Cumulative energy lost in the strap and at the axle, J."""
-        return self.dissipated_strap + self.dissipated_axle
+        """Cumulative energy lost in the strap, at the axle and in the end stop, J."""
+        return self.dissipated_strap + self.dissipated_axle + self.dissipated_stop
 
     def balance_residual(self) -> float:
         """|W − ΔK_handle − ΔK_wheel − ΔU − D| at the end, J."""

@@ -18,9 +18,13 @@
 
   <extension>
     <!-- The strap: tension T = max(0, k·s + c·ṡ) on the stretch s = x − p(θ), with the
-         paid-out length p(θ) = L − r·|θ − L/r| (the yo-yo turnaround at full length L).
-         Its forces are passive forces on the handle slide and the hinge; its tension,
-         stretch, stretch rate and paid-out length are the plugin sensors below. -->
+         paid-out length p(θ) of the winding law (plugin/strap.c, models/README.md): the
+         strap unwinds from the drum (radius r0 = radius, growing with the turns by
+         thickness/2π, or from radius to wound_radius on a cone), and at full length L the
+         anchor turns round the shaft over half a turn (turnaround="anchor"; "kink": the
+         textbook yo-yo that reverses at once). Its forces are passive forces on the handle
+         slide and the hinge; its tension, stretch, stretch rate, paid-out length and lever
+         arm p′(θ) are the plugin sensors below. -->
     <plugin plugin="flywheel.strap">
       <instance name="strap">
         <config key="hinge" value="hinge"/>
@@ -31,6 +35,8 @@
         <config key="damping" value="50"/>
         <config key="model" value="tension"/>
         <config key="userdata" value="8"/>
+        <config key="thickness" value="0"/>
+        <config key="turnaround" value="anchor"/>
       </instance>
     </plugin>
     <!-- The user's inputs (actuators below). -->
@@ -43,8 +49,9 @@
        v_max > 0, a force-velocity factor max(0, 1 − v/v_max) on a pulling input, at each
        stage (hold = 0) or held from the step's start (hold = 1). All zero (nothing written):
        ctrl held over the step, as for a motor. Slots 8, 9: the strap's branch locks (tension
-       law, side; models/README.md), written only by a driver that locates the strap's
-       kinks in time; 0: the law as stated. Slots 10..22: a person pulling the handle
+       law, piece; models/README.md), written only by a driver that locates the strap's
+       kinks in time; 0: the law as stated (slot 8: +1 taut, −1 slack continued; slot 9:
+       −1 the first wound side, +1 the second, +2 the anchor's half turn continued). Slots 10..22: a person pulling the handle
        (user_force), all zero: none (f_max, v_max, Hill curvature, brake onset, eccentric
        factor, effective mass, stop position, rest, reps, fatigue per rep, range of motion,
        first start, strength curve; SI units; plugin/input.c and models/README.md). -->
@@ -139,7 +146,12 @@
       <site name="strap_exit" class="strap" pos="0 0.06 0.52"/>
 
       <body name="handle" pos="0.6 0.06 0.52">
-        <joint name="handle_slide" class="handle"/>
+        <!-- The end stop: the handle cannot pass the housing, x ≥ 0, a native joint limit
+             with time constant 10 ms, critically damped, and constant impedance 0.99
+             (solimplimit d0 = dwidth = 0.99), so the limit's reference acceleration is
+             −b·v − k·x with b = 2/(0.99·0.01) and k = 1/(0.99²·0.01²) (models/README.md). -->
+        <joint name="handle_slide" class="handle" limited="true" range="0 1000"
+               solreflimit="0.01 1" solimplimit="0.99 0.99 0.001"/>
         <inertial pos="0 0 0" mass="0.2" diaginertia="2e-4 2e-4 2e-4"/>
         <geom name="handle_grip" class="handle" fromto="0.02 -0.09 0 0.02 0.09 0" size="0.016"/>
         <site name="strap_end" class="strap" pos="0 0 0"/>

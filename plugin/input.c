@@ -19,10 +19,13 @@
 // The input is clipped to ctrlrange before the factor, the force to forcerange after it,
 // where those are limited. Config attributes: userdata (int, the address adr of the four
 // slots; omitted or −1: none, a plain held ctrl) and person (int, the address of the
-// person's PERSON_NSLOT slots, or −1). Plugin state: the stage-weighted force of the
-// current and the last step (stage.h), the held factor, the person's phase machine, then
-// the parsed config (a flag, the actuator id, the two addresses; cached in the state rather
-// than behind a plugin_data pointer, as flywheel.strap explains).
+// person's PERSON_NSLOT slots, or −1). The actuator must have one control, one force
+// output and a non-zero gear (its joint transmission's first gear component). Plugin
+// state: the stage-weighted force of the current and the last step (stage.h), the held
+// factor, the person's phase machine: true state only; the parsed config is made once per
+// mjData by `init` (stage.h, "Parsed config"). A non-finite value in a userdata slot the
+// actuator reads is reported with mju_warning (the slots are then ignored: a plain ctrl,
+// or no force from the person).
 //
 // A person (a closed-loop user over a fixed range of motion, strap mode), active when the
 // person slots hold f_max > 0; ctrl is then ignored. With x and v the actuator's length and
@@ -41,9 +44,10 @@
 //                the handle is at rest (v ≥ −v_max/100) or at x_stop: the rep is complete;
 //   rest         F = 0 for `rest` s, then the next rep; after `reps` reps, F = 0 for good.
 //
-// The phase changes only at a step's start (the first evaluation at a new time), so it is
-// constant over the step's RK4 stages, and an extra evaluation at the same time (a sensor
-// pass, an event stepper's retry) changes nothing. The phase, the rep count and the
+// The phase (and the rep's farthest x) changes only at a step's start: the first stage of
+// a step by the stage counter (stage.h), so it is constant over the step's RK4 stages; and
+// only once per start time, so an extra evaluation of the same start (an mj_forward before
+// the mj_step, an event stepper's retry) changes nothing. The phase, the rep count and the
 // farthest x of the rep are in the plugin state (PERSON_PHASE..), read by the driver.
 
 #include <stdio.h>
@@ -70,9 +74,15 @@ enum { PH_REST = 0, PH_CON = 1, PH_RELEASE = 2, PH_BRAKE = 3, PH_DONE = 4 };
 
 typedef struct {
   int actuator;  // actuator id
+  int ctrladr;   // its control's address in ctrl
+  int outadr;    // its force output's address (actuator_force, _length, _velocity, gear)
+  mjtNum gear;   // its gear (m->actuator_gear[6·outadr])
   int userdata;  // address of (a, b, v_max, hold) in userdata, or -1
   int person;    // address of the person's slots in userdata, or -1
 } Input;
+
+static FwTable input_table;
+static __thread FwCached input_cache[FW_CACHE];
 
 static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, int errsz) {
   in->actuator = -1;
@@ -84,6 +94,27 @@ static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, 
   }
   if (in->actuator < 0) {
     snprintf(err, errsz, "%s: the plugin instance is not attached to an actuator", INPUT_NAME);
+    return -1;
+  }
+  int id = in->actuator;
+  const char* name = mj_id2name(m, mjOBJ_ACTUATOR, id);
+  name = name ? name : "(unnamed)";
+  if (m->actuator_ctrlnum[id] != 1 || m->actuator_outnum[id] != 1) {
+    snprintf(err, errsz, "%s: actuator '%s' must have one control and one force output (it has "
+             "%d and %d)", INPUT_NAME, name, m->actuator_ctrlnum[id], m->actuator_outnum[id]);
+    return -1;
+  }
+  in->ctrladr = m->actuator_ctrladr[id];
+  in->outadr = m->actuator_outadr[id];
+  if (in->ctrladr < 0 || in->ctrladr >= m->nu || in->outadr < 0 || in->outadr >= m->nout) {
+    snprintf(err, errsz, "%s: actuator '%s' has its control or output out of range", INPUT_NAME,
+             name);
+    return -1;
+  }
+  in->gear = m->actuator_gear[6 * in->outadr];
+  if (!(in->gear != 0.0) || !isfinite(in->gear)) {
+    snprintf(err, errsz, "%s: actuator '%s' must have a finite non-zero gear (got %g)", INPUT_NAME,
+             name, in->gear);
     return -1;
   }
   if (fw_read_address(m, instance, INPUT_NAME, "userdata", INPUT_NSLOT, &in->userdata, err,
@@ -100,50 +131,74 @@ static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, 
 #define PERSON_UNTIL (PERSON_PHASE + 3)            // end of the rest, s
 #define PERSON_TEVAL (PERSON_PHASE + 4)            // time of the last phase update, s
 #define PERSON_SEEN (PERSON_PHASE + 5)             // 1 once a phase update has happened
-#define INPUT_CACHE (PERSON_PHASE + 6)             // flag, actuator id, the two addresses
-#define INPUT_NSTATE (INPUT_CACHE + 4)
+#define INPUT_NSTATE (PERSON_PHASE + 6)
 
 static int fw_input_nstate(const mjModel* m, int instance) { return INPUT_NSTATE; }
 
-static Input fw_input_get(const mjModel* m, mjData* d, int instance) {
-  mjtNum* cache = d->plugin_state + m->plugin_stateadr[instance] + INPUT_CACHE;
-  Input in;
-  if (cache[0] != 1.0) {
-    char err[300];
-    if (fw_input_parse(m, instance, &in, err, sizeof(err))) mju_error("%s", err);
-    cache[0] = 1.0;
-    cache[1] = in.actuator;
-    cache[2] = in.userdata;
-    cache[3] = in.person;
-    return in;
+// Whether every address of `in` lies inside the arrays of `m` that it indexes.
+static int fw_input_fits(const mjModel* m, const Input* in) {
+  return in->actuator >= 0 && in->actuator < m->nactuator && in->ctrladr >= 0 && in->ctrladr < m->nu &&
+         in->outadr >= 0 && in->outadr < m->nout &&
+         (in->userdata < 0 || in->userdata + INPUT_NSLOT <= m->nuserdata) &&
+         (in->person < 0 || in->person + PERSON_NSLOT <= m->nuserdata);
+}
+
+static const Input* fw_input_get(const mjModel* m, mjData* d, int instance) {
+  const Input* in = (const Input*)fw_table_get(&input_table, input_cache, d, instance);
+  if (!in || !fw_input_fits(m, in)) {
+    mju_warning("%s: no config for this mjData and model (instance %d): the input applies "
+                "no force", INPUT_NAME, instance);
+    return NULL;
   }
-  in.actuator = (int)cache[1];
-  in.userdata = (int)cache[2];
-  in.person = (int)cache[3];
+  if (d->plugin_data[instance] != (uintptr_t)in) d->plugin_data[instance] = (uintptr_t)in;
   return in;
 }
 
 static int fw_input_init(const mjModel* m, mjData* d, int instance) {
   char err[300];
-  Input in;
-  if (fw_input_parse(m, instance, &in, err, sizeof(err))) {
+  Input* in = (Input*)malloc(sizeof(Input));
+  if (!in) {
+    mju_warning("%s: out of memory", INPUT_NAME);
+    return -1;
+  }
+  if (fw_input_parse(m, instance, in, err, sizeof(err))) {
+    free(in);
     mju_warning("%s", err);
     return -1;
   }
+  if (fw_table_add(&input_table, d, instance, in)) {
+    free(in);
+    mju_warning("%s: out of memory", INPUT_NAME);
+    return -1;
+  }
+  d->plugin_data[instance] = (uintptr_t)in;
   return 0;
+}
+
+static void fw_input_destroy(mjData* d, int instance) {
+  free(fw_table_take(&input_table, d, instance));
+  d->plugin_data[instance] = 0;
+}
+
+static void fw_input_copy(mjData* dest, const mjModel* m, const mjData* src, int instance) {
+  dest->plugin_data[instance] = (uintptr_t)fw_table_get(&input_table, input_cache, dest, instance);
 }
 
 static void fw_input_reset(const mjModel* m, mjtNum* plugin_state, void* plugin_data,
                            int instance) {
   memset(plugin_state, 0, sizeof(mjtNum) * INPUT_NSTATE);
-  Input in;
-  char err[300];
-  if (!fw_input_parse(m, instance, &in, err, sizeof(err))) {
-    plugin_state[INPUT_CACHE] = 1.0;
-    plugin_state[INPUT_CACHE + 1] = in.actuator;
-    plugin_state[INPUT_CACHE + 2] = in.userdata;
-    plugin_state[INPUT_CACHE + 3] = in.person;
+}
+
+// Whether the n userdata slots from adr are all finite; if not, a warning naming the first.
+static int fw_input_finite(const mjData* d, int adr, int n, const char* what) {
+  for (int i = 0; i < n; i++) {
+    if (!isfinite(d->userdata[adr + i])) {
+      mju_warning("%s: userdata[%d] (%s, slot %d) is not finite (%g): ignored", INPUT_NAME,
+                  adr + i, what, i, d->userdata[adr + i]);
+      return 0;
+    }
   }
+  return 1;
 }
 
 static mjtNum clip(mjtNum x, const mjtNum* range) {
@@ -153,15 +208,20 @@ static mjtNum clip(mjtNum x, const mjtNum* range) {
 // The person's phase update at a step's start (once per time), then the force at this
 // evaluation. x, v: the handle's position and velocity, m and m/s.
 static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p,
-                              mjtNum* state, mjtNum x, mjtNum v) {
+                              mjtNum* state, int stage, mjtNum x, mjtNum v) {
   mjtNum t = d->time;
-  int phase = (int)state[PERSON_PHASE];
-  if (!state[PERSON_SEEN]) {  // first use: rest until the first rep's start
+  int bad = 0;
+  int phase = fw_to_int(state[PERSON_PHASE], PH_REST, PH_DONE, PH_DONE, &bad);
+  if (bad) {
+    mju_warning("%s: the person's phase in the plugin state is not a phase (%g): done",
+                INPUT_NAME, state[PERSON_PHASE]);
+  }
+  if (state[PERSON_SEEN] != 1.0) {  // first use: rest until the first rep's start
     state[PERSON_SEEN] = 1.0;
     state[PERSON_UNTIL] = p[P_START];
     state[PERSON_TEVAL] = t - 1.0;
   }
-  if (t != state[PERSON_TEVAL]) {
+  if (stage == 0 && t != state[PERSON_TEVAL]) {  // a step's start, once
     state[PERSON_TEVAL] = t;
     if (phase == PH_REST && t >= state[PERSON_UNTIL]) {
       phase = PH_CON;
@@ -176,10 +236,10 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
       phase = state[PERSON_REP] >= p[P_REPS] ? PH_DONE : PH_REST;
     }
     state[PERSON_PHASE] = phase;
+    if (phase == PH_CON && x > state[PERSON_XMAX]) state[PERSON_XMAX] = x;
   }
   mjtNum g = pow(1.0 - p[P_FATIGUE], state[PERSON_REP]) * p[P_FMAX];
   if (phase == PH_CON) {
-    if (x > state[PERSON_XMAX]) state[PERSON_XMAX] = x;
     mjtNum fv = 1.0;
     if (v > 0.0) {
       fv = 1.0 - v / p[P_VMAX];
@@ -199,31 +259,34 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
 }
 
 static void fw_input_compute(const mjModel* m, mjData* d, int instance, int capability_bit) {
-  Input input = fw_input_get(m, d, instance);
-  const Input* in = &input;
-  int id = in->actuator;
-  int uadr = m->actuator_ctrladr[id], oadr = m->actuator_outadr[id];
+  const Input* in = fw_input_get(m, d, instance);
+  if (!in) return;
+  int id = in->actuator, uadr = in->ctrladr, oadr = in->outadr;
   mjtNum* state = d->plugin_state + m->plugin_stateadr[instance];
   mjtNum weight;
-  mjtNum s = fw_stage_begin(m, d, state, INPUT_NQ, &weight);
+  int stage;
+  mjtNum s = fw_stage_begin(m, d, state, INPUT_NQ, &weight, &stage);
   mjtNum u = d->ctrl[uadr], vmax = 0.0;
   int hold = 0;
-  if (in->userdata >= 0) {
+  if (in->userdata >= 0 && fw_input_finite(d, in->userdata, INPUT_NSLOT, "input")) {
     const mjtNum* coef = d->userdata + in->userdata;
     if (coef[0] != 0.0 || coef[1] != 0.0) u += s * (coef[0] + s * coef[1]);
     vmax = coef[2];
     hold = coef[3] != 0.0;
   }
   if (in->person >= 0 && d->userdata[in->person + P_FMAX] > 0.0) {
-    mjtNum gear = m->actuator_gear[6 * id];
-    u = fw_person_force(m, d, d->userdata + in->person, state, d->actuator_length[oadr] / gear,
-                        d->actuator_velocity[oadr] / gear);
+    u = 0.0;
+    if (fw_input_finite(d, in->person, PERSON_NSLOT, "person")) {
+      u = fw_person_force(m, d, d->userdata + in->person, state, stage,
+                          d->actuator_length[oadr] / in->gear,
+                          d->actuator_velocity[oadr] / in->gear);
+    }
     vmax = 0.0;
   }
   if (m->actuator_ctrllimited[uadr]) u = clip(u, m->actuator_ctrlrange + 2 * uadr);
   if (vmax > 0.0) {
     mjtNum factor;
-    if (hold && state[FW_STAGE] > 1) {
+    if (hold && stage > 0) {
       factor = state[INPUT_FACTOR];  // a later stage: the factor of the step's start
     } else {
       factor = 1.0 - d->actuator_velocity[oadr] / vmax;
@@ -241,6 +304,18 @@ static void fw_input_advance(const mjModel* m, mjData* d, int instance) {
   fw_stage_advance(d, d->plugin_state + m->plugin_stateadr[instance], INPUT_NQ);
 }
 
+// Where the plugin state keeps each record, for flywheel_mj_state_index (register.c):
+// "last" the last step's stage-weighted force, "phase", "rep", "xmax" the person's phase,
+// reps done and farthest x of the rep, "nstate" the state's size; -1 for any other name.
+int fw_input_state_index(const char* what) {
+  if (!strcmp(what, "last")) return FW_ACC + INPUT_NQ;
+  if (!strcmp(what, "phase")) return PERSON_PHASE;
+  if (!strcmp(what, "rep")) return PERSON_REP;
+  if (!strcmp(what, "xmax")) return PERSON_XMAX;
+  if (!strcmp(what, "nstate")) return INPUT_NSTATE;
+  return -1;
+}
+
 void fw_register_input(void) {
   mjpPlugin plugin;
   mjp_defaultPlugin(&plugin);
@@ -250,6 +325,8 @@ void fw_register_input(void) {
   plugin.attributes = input_attributes;
   plugin.nstate = fw_input_nstate;
   plugin.init = fw_input_init;
+  plugin.destroy = fw_input_destroy;
+  plugin.copy = fw_input_copy;
   plugin.reset = fw_input_reset;
   plugin.compute = fw_input_compute;
   plugin.advance = fw_input_advance;

@@ -8,8 +8,22 @@
 #include <mujoco/mjplugin.h>
 #include <mujoco/mujoco.h>
 
+#include <string.h>
+
 void fw_register_strap(void);
 void fw_register_input(void);
+int fw_strap_state_index(const char* what);
+int fw_input_state_index(const char* what);
+
+// The plugin-state layout, so that Python reads it instead of restating it: the index in
+// an instance's plugin state of record `what` of plugin `plugin` ("flywheel.strap":
+// "last", "nstate"; "flywheel.input": "last", "phase", "rep", "xmax", "nstate"), or -1.
+int flywheel_mj_state_index(const char* plugin, const char* what) {
+  if (!plugin || !what) return -1;
+  if (!strcmp(plugin, "flywheel.strap")) return fw_strap_state_index(what);
+  if (!strcmp(plugin, "flywheel.input")) return fw_input_state_index(what);
+  return -1;
+}
 
 // The mjVERSION_HEADER this library was compiled against.
 int flywheel_mj_plugin_abi(void) { return mjVERSION_HEADER; }

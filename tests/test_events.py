@@ -62,22 +62,23 @@ def test_stick_slip_workout_agrees_with_the_event_ode(input_mode):
 
 
 def test_a_strap_bouncing_through_turnarounds_is_fourth_order():
-    """A constant 20 N pull for 8 s: the strap goes through 8 turnarounds and its slack ↔ taut
-    switches. Located, what is left is RK4's own error on the strap's ringing after each
+    """A constant 20 N pull for 8 s on the textbook kink: the strap goes through 8
+    turnarounds and its slack ↔ taut switches. Located, what is left is RK4's own error on the strap's ringing after each
     kink (ω_n·h = 0.32 at 1 ms: the 1e-8 of the smooth rows is not reached at 1 ms,
     measured 5.0e-6), so the check is the order (4 ± 0.3 as dt halves) and the size, within
     twice `validate.ringing_bound`; the fixed step is 1e-2-ish and erratic in dt."""
     from flywheel_mj.validate import ringing_bound
     errors = []
+    kink = STRAP.replace(turnaround="kink")
     for dt in (1e-3, 5e-4):
         sim = Simulation(dt=dt, input="held")
-        traj = simulate(STRAP, CONSTANT_PULL, sim)
-        ref = solve_strap(STRAP, CONSTANT_PULL, traj.t, input="held", dt=dt)
+        traj = simulate(kink, CONSTANT_PULL, sim)
+        ref = solve_strap(kink, CONSTANT_PULL, traj.t, input="held", dt=dt)
         assert sum(k == "turnaround" for _, k in traj.meta["located_events"]) == 8
         errors.append(np.max(np.abs(traj.omega - ref.omega)))
-        assert errors[-1] <= 2 * ringing_bound(STRAP, ref, dt)
+        assert errors[-1] <= 2 * ringing_bound(kink, ref, dt)
     assert math.log2(errors[0] / errors[1]) == pytest.approx(4.0, abs=0.3)
-    off = simulate(STRAP, CONSTANT_PULL, Simulation(dt=5e-4, input="held", events="off"))
+    off = simulate(kink, CONSTANT_PULL, Simulation(dt=5e-4, input="held", events="off"))
     assert np.max(np.abs(off.omega - ref.omega)) > 1e3 * errors[1]
 
 

@@ -1,5 +1,6 @@
 """The MJCF: structure pinned, every element named, loads in every MuJoCo tool, ships in the package."""
 
+import math
 import os
 import subprocess
 import sys
@@ -58,6 +59,34 @@ def test_xml_defaults_equal_the_default_strap_device():
         "radius": d.pulley_radius, "length": d.strap_length, "stiffness": d.strap_stiffness,
         "damping": d.strap_damping}
     assert xml["model"] == spec["model"] == d.strap_model
+    # the winding law: a plain drum (no build-up, no cone) with the anchor's half turn
+    assert float(xml["thickness"]) == float(spec["thickness"]) == d.strap_thickness == 0.0
+    assert xml["wound_radius"] == spec["wound_radius"] == "" and d.wound_radius is None
+    assert xml["turnaround"] == spec["turnaround"] == d.turnaround == "anchor"
+
+
+@pytest.mark.parametrize("keys,config", [
+    ({"strap_thickness": 0.0015}, {"thickness": "0.0015", "wound_radius": "", "turnaround": "anchor"}),
+    ({"wound_radius": 0.05, "turnaround": "kink"},
+     {"thickness": "0.0", "wound_radius": "0.05", "turnaround": "kink"}),
+])
+def test_spec_writes_the_winding_keys(keys, config):
+    """Device → plugin config: strap_thickness → thickness, wound_radius → wound_radius (only
+    when given), turnaround → turnaround."""
+    written = strap_config(compile_model(Device(mode="strap", **keys)))
+    assert {k: written[k] for k in config} == config
+
+
+def test_handle_end_stop_is_the_native_limit():
+    """handle_slide: limited to x ≥ 0, solref (10 ms, critically damped), solimp constant 0.99,
+    the constants the reference's stop law restates; in the file and in every compiled device."""
+    for m in (mujoco.MjModel.from_xml_path(str(device_path())), compile_model(Device(mode="strap"))):
+        j = m.joint("handle_slide").id
+        assert m.jnt_limited[j] == 1
+        assert list(m.jnt_range[j]) == [0.0, 1000.0]
+        assert list(m.jnt_solref[j]) == [0.01, 1.0]
+        assert list(m.jnt_solimp[j, :3]) == [0.99, 0.99, 0.001]
+        assert m.jnt_margin[j] == 0.0
 
 
 NUMERIC = ("radius", "length", "stiffness", "damping")
@@ -76,11 +105,18 @@ def test_spec_applies_every_parameter(device):
     assert full[slide, slide] == pytest.approx(device.handle_mass, rel=1e-12)
     assert m.dof_damping[hinge] == device.damping and m.dof_frictionloss[hinge] == device.friction
     assert m.dof_dampingpoly[hinge, 0] == device.drag
-    # The strap's stretch is x − p(θ), p = L − r·|θ − L/r|: r·θ before the turnaround.
+    # The strap's stretch is x − p(θ): p = r·θ before the turnaround (plain drum, θ_end = L/r),
+    # L + r·sin(θ − θ_end) over the anchor's half turn (the third device, θ_end = 0.8 rad).
     d.qpos[m.joint("hinge").qposadr[0]] = 2.0
     d.qpos[m.joint("handle_slide").qposadr[0]] = 0.1
     mujoco.mj_forward(m, d)
-    paid_out = device.strap_length - device.pulley_radius * abs(2.0 - device.turnaround_angle)
+    theta_end = device.strap_length / device.pulley_radius
+    assert device.turnaround == "anchor" and theta_end == device.turnaround_angle
+    if 2.0 <= theta_end:
+        paid_out = device.pulley_radius * 2.0
+    else:
+        assert 2.0 - theta_end < math.pi
+        paid_out = device.strap_length + device.pulley_radius * math.sin(2.0 - theta_end)
     assert d.sensor("strap_paid_out").data[0] == pytest.approx(paid_out, abs=1e-15)
     assert d.sensor("strap_stretch").data[0] == pytest.approx(0.1 - paid_out, abs=1e-15)
 

@@ -23,7 +23,8 @@ PULLS = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
 
 
 def strap_law(device, theta, omega, x, v):
-    """The strap's law, written out independently of the plugin: (p, p′, s, ṡ, T)."""
+    """The strap's law with the textbook kink at the turnaround (``turnaround = "kink"``),
+    written out independently of the plugin: (p, p′, s, ṡ, T)."""
     r, length = device.pulley_radius, device.strap_length
     theta_end = length / r
     sigma = 1.0 if theta > theta_end else -1.0
@@ -37,8 +38,9 @@ def strap_law(device, theta, omega, x, v):
 def test_strap_plugin_is_the_law_at_sampled_states(strap_model):
     """Random states on both sides of the turnaround θ_end = L/r, taut and slack: the
     sensors and the passive forces equal the law. Each is the same few operations on
-    doubles, so the tolerance is a few ulps of the largest term (k·|s| or c·|ṡ|)."""
-    device = STRAP.replace(strap_model=strap_model)
+    doubles, so the tolerance is a few ulps of the largest term (k·|s| or c·|ṡ|). The
+    textbook kink; the anchor's half turn, build-up and cone: tests/test_pulley_plugin.py."""
+    device = STRAP.replace(strap_model=strap_model, turnaround="kink")
     model = compile_model(device)
     data = mujoco.MjData(model)
     lay = Layout.of(model)
@@ -75,16 +77,24 @@ def test_strap_plugin_is_the_law_at_sampled_states(strap_model):
 
 
 def test_recorded_tension_is_what_rk4_applied_to_the_handle():
-    """Nothing but the user force F and the strap act on the handle, so over each step
-    m·Δv/h = F̄ − T̄ with T̄ the plugin's stage-weighted tension (1/6, 1/3, 1/3, 1/6): an
-    independent check of the recorded values, to round-off of m·Δv/h (≈ m·ε·|v|/h)."""
+    """The user force F, the strap and the end stop act on the handle, so over each step
+    m·Δv/h = F̄ − T̄ + S̄ with T̄ the plugin's stage-weighted tension (1/6, 1/3, 1/3, 1/6)
+    and S̄ the stop's stage-weighted force (the joint limit's constraint force, which the
+    plugin reads at the next evaluation and at `advance`): an independent check of the
+    recorded values, to round-off of m·Δv/h (≈ m·ε·|v|/h). S̄ ≥ 0 (the limit only pushes),
+    0 on steps whose ends both lie farther from x = 0 than 2·h·max|v| (no RK4 stage
+    reaches the stop), and > 0 where the rewound strap pulls the handle into it."""
     sim = Simulation(t_end=6.0, input="continuous")
     from flywheel_mj.driver import simulate
     traj = simulate(STRAP, PULLS, sim)
     lhs = STRAP.handle_mass * np.diff(traj.v) / sim.dt
-    rhs = traj.force_step - traj.tension_step
+    rhs = traj.force_step - traj.tension_step + traj.stop_step
     bound = 16 * EPS * STRAP.handle_mass * (np.abs(traj.v[1:]) + np.abs(traj.v[:-1]) + 1e-3) / sim.dt
-    assert np.all(np.abs(lhs - rhs) <= bound + 16 * EPS * (np.abs(traj.force_step) + np.abs(traj.tension_step)))
+    bound = bound + 16 * EPS * (np.abs(traj.force_step) + np.abs(traj.tension_step) + traj.stop_step)
+    assert np.all(np.abs(lhs - rhs) <= bound)
+    clear = np.minimum(traj.x[1:], traj.x[:-1]) > 2 * sim.dt * np.max(np.abs(traj.v))
+    assert clear.sum() > 0.5 * len(clear) and np.all(traj.stop_step[clear] == 0.0)
+    assert np.all(traj.stop_step >= 0.0) and traj.stop_step.max() > 10.0 * np.max(traj.force_step)
     assert traj.theta.max() > STRAP.turnaround_angle and np.any(traj.tension_step == 0.0)
     # the wheel: I·Δω/h = τ̄ (lossless axle), τ̄ the recorded strap torque
     lhs = STRAP.inertia * np.diff(traj.omega) / sim.dt
