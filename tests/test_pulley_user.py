@@ -251,3 +251,28 @@ def test_geometry_of_the_device_is_the_one_implementation():
     theta = np.linspace(0.0, d.geometry.span, 50)
     assert np.array_equal(strap.paid_out(theta, d), d.geometry.payout(theta)[0])
     assert np.array_equal(strap.exit_radius(theta, d), d.geometry.radius(theta))
+
+
+def test_the_person_s_table_shows_the_effective_mass_over_each_pull():
+    """The person on a cone that starts wide (20 mm) and ends at the anchor's 10 mm: every rep
+    pulls through to the turnaround, so its pull ends at m + I/r0², and starts heavier than
+    m + I/R_w² only by the little strap the person leaves out between reps: the stop margin
+    of 5 cm plus the 1 cm within which a rep ends (`flywheel_mj.person`)."""
+    from flywheel_mj.person import Person
+    d = Device(mode="strap", pulley_radius=0.010, wound_radius=0.020, strap_length=0.5, handle_mass=40.0,
+               inertia=0.05, damping=0.01, friction=0.05, strap_stiffness=2e5, strap_damping=8000.0)
+    traj = simulate(d, Person(reps=2), Simulation(t_end=3.0))
+    metrics = session_metrics(traj)
+    g, reps = metrics.pull, metrics.reps
+    assert len(reps) == 2
+    for rep in reps:
+        ph = rep.phases
+        assert ph.effective_mass_end_kg == pytest.approx(g.effective_mass_end_kg, rel=1e-12)
+        assert g.effective_mass_start_kg <= ph.effective_mass_start_kg
+    # 6 cm of strap leave the drum within 0.06/r0 rad of the full wind (the radius is r0 or
+    # more everywhere), and the effective mass rises as the radius falls towards r0
+    worst = strap.effective_mass(0.06 / d.geometry.r0, d)
+    assert reps[1].phases.effective_mass_start_kg <= worst
+    table = rep_table(metrics)
+    assert "m0 kg" in table.splitlines()[0]
+    assert f"{reps[1].phases.effective_mass_start_kg:.4g}" in table.splitlines()[2]
