@@ -213,9 +213,10 @@ def trends(result: SweepResult) -> dict:
     return {name: trend(x, result.rows[:, j]) for j, name in enumerate(result.columns)}
 
 
-def _axis(values) -> list | np.ndarray:
-    """Values to plot along x: the names as a list of strings (matplotlib's categories)."""
-    return [str(v) for v in values] if values.dtype == object else values
+def _axis(values, named: bool) -> list | np.ndarray:
+    """Values to plot along x: names as a list of strings (matplotlib's categories), numbers
+    as floats (a grid that also sweeps names holds its numbers as objects)."""
+    return [str(v) for v in values] if named else np.asarray(values, dtype=float)
 
 
 def _label(key: str, value) -> str:
@@ -236,25 +237,27 @@ def sweep_figure(result: SweepResult, path) -> None:
     reps = (len(result.columns) - len(SESSION_METRICS)) // len(REP_METRICS)
     fig, axs = plt.subplots(3, 2, figsize=(11, 10), sharex=True, constrained_layout=True)
     x_all = result.grid[:, 0]
+    named = result.keys[0] in CHOICE_KEYS
+    style = "o" if named else "o-"      # names: points, no line between them
     groups = [(None, np.ones(len(x_all), bool))] if len(result.keys) == 1 else [
         (v, result.grid[:, 1] == v) for v in result.axes[1]]
     cmap = plt.get_cmap("viridis")
     for g, (value, sel) in enumerate(groups):
-        x = _axis(x_all[sel])
+        x = _axis(x_all[sel], named)
         color = cmap(g / max(len(groups) - 1, 1)) if value is not None else None
         label = "" if value is None else _label(result.keys[1], value)
         def get(name, sel=sel):
             return result.rows[sel, cols[name]]
-        axs[0, 0].plot(x, get("peak_omega"), "o-", ms=3, color=color, label=label or None)
-        axs[0, 1].plot(x, get("peak_energy"), "o-", ms=3, color=color, label=label or None)
-        axs[2, 0].plot(x, get("work"), "o-", ms=3, color=color, label=label or None)
+        axs[0, 0].plot(x, get("peak_omega"), style, ms=3, color=color, label=label or None)
+        axs[0, 1].plot(x, get("peak_energy"), style, ms=3, color=color, label=label or None)
+        axs[2, 0].plot(x, get("work"), style, ms=3, color=color, label=label or None)
         for panel, metric in ((axs[1, 0], "peak_power"), (axs[1, 1], "mean_power"), (axs[2, 1], "energy")):
             per_rep = np.column_stack([get(f"rep{r + 1}_{metric}") for r in range(reps)])
             if value is None:
                 for r in range(reps):
-                    panel.plot(x, per_rep[:, r], "o-", ms=3, label=f"rep {r + 1}")
+                    panel.plot(x, per_rep[:, r], style, ms=3, label=f"rep {r + 1}")
             else:
-                panel.plot(x, np.nanmean(per_rep, axis=1), "o-", ms=3, color=color, label=label)
+                panel.plot(x, np.nanmean(per_rep, axis=1), style, ms=3, color=color, label=label)
     what = "" if len(result.keys) == 1 else " (mean over reps)"
     for ax, ylabel in ((axs[0, 0], "peak ω (rad/s)"), (axs[0, 1], "stored energy ½Iω²_peak (J)"),
                        (axs[1, 0], f"peak power per rep{what} (W)"), (axs[1, 1], f"mean power per rep{what} (W)"),
@@ -277,11 +280,13 @@ def _person_sweep_figure(result: SweepResult, path) -> None:
     fig = Figure(figsize=(12, 8), layout="constrained")
     axs = fig.subplots(3, 3, sharex=True)
     x_all = result.grid[:, 0]
+    named = result.keys[0] in CHOICE_KEYS
+    style = "o" if named else "o-"
     groups = [(None, np.ones(len(x_all), bool))] if len(result.keys) == 1 else [
         (v, result.grid[:, 1] == v) for v in result.axes[1]]
     for ax, name in zip(axs.flat, names):
         for value, sel in groups:
-            ax.plot(_axis(x_all[sel]), result.rows[sel, result.columns.index(name)], "o-", ms=3,
+            ax.plot(_axis(x_all[sel], named), result.rows[sel, result.columns.index(name)], style, ms=3,
                     label=None if value is None else _label(result.keys[1], value))
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
