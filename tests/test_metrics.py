@@ -101,3 +101,29 @@ def test_batch_metrics_of_one_user_are_the_trajectory_metrics():
     assert len(row) == len(metric_columns(3))
     assert np.isnan(row[-4:]).all() and np.isnan(ref[-4:]).all()      # the rep after the run
     np.testing.assert_allclose(row[:-4], ref[:-4], rtol=1e-12)
+
+
+@pytest.mark.parametrize("turnaround,offset", [("anchor", 0.5 * np.pi), ("kink", 0.0)])
+def test_strap_phases_turn_where_the_lever_arm_changes_sign(turnaround, offset):
+    """The concentric phase lasts while the strap pays out, ṗ = p′(θ)·ω > 0. A pull of 0.3 s
+    sets the wheel spinning; it coasts on through the turnaround, rewinding the strap, until
+    the fully wound strap turns it back; over a rep window that ends before that, the wheel
+    turns one way, so the concentric phase is the samples with ω > 0 before the lever arm p′
+    changes sign: at the anchor's θ_end + π/2 (the handle at its farthest, L + r0) or at the
+    kink's θ_end; the rest of the window is eccentric. The turnaround's time is that of the
+    first sample past it, on the run's own grid."""
+    from flywheel_mj.profiles import SinePulse
+    dev = Device(mode="strap", turnaround=turnaround, pulley_radius=0.05, strap_length=0.3,
+                 inertia=0.05, strap_stiffness=2e5, strap_damping=200.0, handle_mass=1.0)
+    traj = simulate(dev, PulseTrain(SinePulse(150.0, 0.3), (0.0,)), Simulation(t_end=1.0))
+    # the wheel starts from rest; the last sample before it turns back ends the window
+    first = int(np.argmax(traj.omega > 0))
+    last = first + int(np.argmax(traj.omega[first:] <= 0)) - 1
+    traj = dataclasses.replace(traj, windows=((0.0, float(traj.t[last])),))
+    turn = dev.turnaround_angle + offset
+    k = int(np.argmax(traj.theta > turn))
+    assert traj.theta[k] > turn >= traj.theta[k - 1] and k < last
+    ph = session_metrics(traj).reps[0].phases
+    assert ph.time_to_turnaround == pytest.approx(traj.t[k] - traj.t[0], abs=1e-12)
+    assert ph.concentric_duration == pytest.approx((k - first) * traj.dt, abs=1e-12)
+    assert ph.eccentric_duration == pytest.approx((last + 1 - k) * traj.dt, abs=1e-12)
