@@ -628,7 +628,10 @@ class _Run:
             self.zero_run = self.zero_run + 1 if t_new <= t else 0
             if self.zero_run > _MAX_ZERO_PHASES:
                 raise ReferenceFailed(f"strap reference: no progress at t = {t:.17g} s ({kind})")
-            instant = t_new - self.t_phase <= 1e-12 * max(1.0, abs(self.t_phase))
+            # a switch within 1 ns of the one before is a tie broken the wrong way (an input
+            # that starts at 0 with a zero first derivative of k s + c ṡ leaves the initial
+            # phase a hysteresis-dependent 1e-12 s in), not a physical phase
+            instant = t_new - self.t_phase <= 1e-9 * max(1.0, abs(self.t_phase))
             t, self.y = t_new, y_new
             if kind is not None:
                 self.ph, kind = _after_event(P, self.ph, kind, self.y, float(force(t)))

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from scipy.linalg import expm
@@ -188,3 +188,136 @@ def rigid_torque_profile(profile, device):
         pulse = cast(SinePulse | ConstantPulse | TrapezoidPulse, profile.pulse)  # the dataclasses just checked
         return dataclasses.replace(profile, pulse=dataclasses.replace(pulse, amplitude=pulse.amplitude * r))
     return _ScaledProfile(profile, r)
+
+
+class RigidStrapSolution(NamedTuple):
+    """The rigid-strap limit at the times t: theta (rad), omega (rad/s), x = p(θ) (m),
+    v = p′ω (m/s), tension (N, the strap force that keeps the handle on p(θ)), stuck."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    omega: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    tension: np.ndarray
+    stuck: np.ndarray
+
+
+def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float | None = None,
+                theta0: float = 0.0, omega0: float = 0.0, rtol: float = 1e-12,
+                atol: float = 1e-12) -> RigidStrapSolution:
+    """The limit k → ∞ of the strap on any drum (`PulleyGeometry`): the handle rides the
+    strap, x = p(θ), so v = p′ω and v̇ = p′ω̇ + p″ω², and with T = F − m v̇ the wheel is one
+    degree of freedom
+
+        (I + m p′²)·ω̇ = p′·F − m·p′·p″·ω² − b ω − τ_c sign(ω)
+
+    (stuck while ω = 0 and |p′F| ≤ τ_c). On a plain drum before the turnaround (p′ = r,
+    p″ = 0) it is `rigid_limit`. Integrated by DOP853 (rtol 1e-12) with a restart at each
+    join of the geometry, at each stop of the wheel and, for input = "held" (dt in s), at
+    each step. Valid while the strap is taut (T > 0) and the handle off the housing."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    from .pulley import PulleyGeometry
+    from .stickslip import check_t_eval, profile_values
+    t_eval = check_t_eval(t_eval)
+    geo = PulleyGeometry.from_device(device)
+    segs = geo.segments()
+    m, inertia, b, tc = device.handle_mass, device.inertia, device.damping, device.friction
+    if input == "held":
+        if dt is None or dt <= 0:
+            raise ParameterError(f"dt must be a number > 0 s for input = held (got {dt!r})")
+        n = int(round(t_eval[-1] / dt))
+        held = profile_values(profile, np.arange(n + 1) * dt)
+        cuts = np.arange(n + 1) * dt
+
+        def force(t):
+            return held[min(int(np.floor(t / dt + 1e-9)), n)]
+    else:
+        bps = getattr(profile, "breakpoints", None)
+        inner = sorted(x for x in (bps() if callable(bps) else ()) if 0.0 < x < t_eval[-1])
+        cuts = np.array([0.0, *inner, float(t_eval[-1])])
+
+        def force(t):
+            return float(profile(t))
+    out = np.zeros((2, t_eval.size))
+    stuck_out = np.zeros(t_eval.size, dtype=bool)
+    y = np.array([float(theta0), float(omega0)])
+
+    def seg_of(theta, omega):
+        for j, sg in enumerate(segs):
+            if sg.lo <= theta < sg.hi or (theta == sg.hi and omega <= 0.0):
+                return j
+        return len(segs) - 1
+
+    def run(a, c, fa):
+        nonlocal y
+        t = a
+        released = False
+        while t < c:
+            j = seg_of(y[0], y[1])
+            sg = segs[j]
+            _, p1, _ = sg.payout(y[0])
+            if y[1] == 0.0 and not released and abs(p1 * fa(t)) <= tc:   # stuck until |p′F| > τ_c
+                grid = np.linspace(t, c, 257)
+                over = np.flatnonzero([abs(p1 * fa(u)) > tc for u in grid])
+                t_rel = c if not over.size else brentq(
+                    lambda u, p1=p1: abs(p1 * fa(u)) - tc, grid[over[0] - 1], grid[over[0]], xtol=1e-15)
+                sel = (t_eval >= t) & (t_eval < t_rel)
+                out[:, sel] = y[:, None]
+                stuck_out[sel] = True
+                if t_rel >= c:
+                    return
+                t, released = float(t_rel), True
+                continue
+            sf = math.copysign(1.0, y[1]) if y[1] != 0.0 else math.copysign(1.0, p1 * fa(t))
+
+            def rhs(tt, yy, sg=sg, sf=sf):
+                _, q1, q2 = sg.payout(yy[0])
+                q1, q2 = float(q1), float(q2)
+                return [yy[1], (q1 * fa(tt) - m * q1 * q2 * yy[1] ** 2 - b * yy[1] - tc * sf)
+                        / (inertia + m * q1 * q1)]
+            events: list[Any] = []
+            for bound in (sg.lo, sg.hi):
+                if math.isfinite(bound):
+                    ev: Any = (lambda tt, yy, bound=bound: yy[0] - bound)
+                    ev.terminal = True
+                    events.append(ev)
+            if tc > 0.0:
+                stop: Any = (lambda tt, yy, sf=sf, t=t: sf * yy[1] + (1e-300 if tt == t else 0.0))
+                stop.terminal, stop.direction = True, -1
+                events.append(stop)
+            sel = (t_eval >= t) & (t_eval <= c)
+            sol = solve_ivp(rhs, (t, c), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True,
+                            events=events or None)
+            t_new = float(sol.t[-1])
+            sel &= t_eval < t_new if sol.status == 1 else sel
+            if sel.any():
+                out[:, sel] = sol.sol(t_eval[sel])
+            y = sol.y[:, -1].copy()
+            if sol.status == 1:
+                fired = [k for k, te in enumerate(sol.t_events) if te.size]
+                if tc > 0.0 and fired and fired[-1] == len(events) - 1:
+                    y[1], released = 0.0, False
+                else:                                         # a join: step past it
+                    y[0] = np.nextafter(y[0], math.copysign(math.inf, y[1]))
+            t = t_new if t_new > t else np.nextafter(t, math.inf)
+    for a, c in zip(cuts[:-1], cuts[1:]):
+        run(float(a), float(c), force if input == "continuous" else (lambda t, F=force(a): F))
+    last = t_eval >= cuts[-1]
+    out[:, last] = y[:, None]
+    theta, omega = out
+    p = np.zeros_like(theta)
+    p1 = np.zeros_like(theta)
+    p2 = np.zeros_like(theta)
+    for sg in segs:
+        sel = (theta >= sg.lo) & (theta <= sg.hi)
+        p[sel], p1[sel], p2[sel] = sg.payout(theta[sel])
+    F = profile_values(profile, t_eval) if input == "continuous" else \
+        np.asarray([force(t) for t in t_eval])
+    wdot = (p1 * F - m * p1 * p2 * omega ** 2 - b * omega
+            - tc * np.sign(omega)) / (inertia + m * p1 * p1)
+    wdot = np.where(stuck_out, 0.0, wdot)
+    tension = F - m * (p1 * wdot + p2 * omega ** 2)
+    return RigidStrapSolution(t_eval.copy(), theta, omega, p, p1 * omega, tension, stuck_out)
