@@ -11,7 +11,11 @@ starts from rest). The drums, all with the anchor's half turn at the turnaround:
   the pull ends at the anchor's 20 mm) and wide end first (20 mm to 10 mm);
 - the 15 mm cylinder with the kink turnaround, the textbook law, for comparison.
 
-Writes out/pulley_study/table.md (docs/pulley.md's table), table.csv and pulley_study.png.
+Then the inertia set of `scripts/person_inertia_study.py` on the 15 mm cylinder, with the
+anchor's half turn against the kink (the law the shipped person numbers were measured with).
+
+Writes out/pulley_study/table.md (docs/pulley.md's tables), table.csv, inertia.csv and
+pulley_study.png.
 
     python scripts/pulley_study.py
 """
@@ -44,13 +48,17 @@ PERSON = ("con_peak_power", "ecc_peak_power", "ecc_con_ratio", "con_mean_power",
           "peak_handle_speed", "con_work", "ecc_work")
 PHASES = ("effective_mass_start_kg", "effective_mass_end_kg")
 OUT = Path("out/pulley_study")
+#: The person study's inertias, kg m²
+INERTIAS = (0.0125, 0.025, 0.05, 0.07, 0.1)
 
 
 def measure(name: str, keys: dict) -> tuple[dict, object]:
     device = BASE.replace(**keys)
     traj = simulate(device, Person(), Simulation(t_end=20.0))
     reps = session_metrics(traj).reps[1:]
-    row: dict = {"drum": name}
+    row: dict = {"drum": name, "reps": traj.meta["reps_completed"]}
+    if not reps:                       # fewer than two reps: nothing to average
+        return row, traj
     g = device.geometry
     row["radius_start_mm"], row["radius_end_mm"] = 1e3 * g.wound_radius, 1e3 * g.r0
     for key in PERSON:
@@ -59,8 +67,27 @@ def measure(name: str, keys: dict) -> tuple[dict, object]:
         row[key] = float(np.mean([getattr(r.phases, key) for r in reps]))
     a = traj.meta["rep_spans"][1][0]
     row["peak_tension_N"] = float(np.max(traj.tension[a:]))
-    row["reps"] = traj.meta["reps_completed"]
     return row, traj
+
+
+def inertia_table(rows) -> str:
+    """The person's inertia study, anchor against kink: {(inertia, turnaround): row}."""
+    head = ("| I (kg m²) | ecc peak P (W) anchor / kink | ecc:con anchor / kink | "
+            "con mean P (W) anchor / kink | ecc work (J) anchor / kink | peak T (kN) anchor / kink |")
+    lines = [head, "|" + "---|" * 6]
+
+    def pair(inertia, key, fmt, scale=1.0):
+        cells = []
+        for kind in ("anchor", "kink"):
+            r = rows[(inertia, kind)]
+            cells.append(format(scale * r[key], fmt) if key in r else
+                         f"— ({r['reps']} rep{'' if r['reps'] == 1 else 's'})")
+        return " / ".join(cells)
+    for inertia in INERTIAS:
+        lines.append(f"| {inertia:g} | {pair(inertia, 'ecc_peak_power', '.0f')} | "
+                     f"{pair(inertia, 'ecc_con_ratio', '.2f')} | {pair(inertia, 'con_mean_power', '.0f')} | "
+                     f"{pair(inertia, 'ecc_work', '.0f')} | {pair(inertia, 'peak_tension_N', '.1f', 1e-3)} |")
+    return "\n".join(lines) + "\n"
 
 
 def table(rows) -> str:
@@ -110,7 +137,18 @@ def main() -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    text = table(rows)
+    by_inertia = {}
+    for inertia in INERTIAS:
+        for kind in ("anchor", "kink"):
+            by_inertia[(inertia, kind)], _ = measure(f"I = {inertia:g}, {kind}",
+                                                     dict(inertia=inertia, turnaround=kind))
+        print(f"I = {inertia:g} kg m²: done", file=sys.stderr)
+    with open(OUT / "inertia.csv", "w", newline="") as f:
+        fields = sorted({k for r in by_inertia.values() for k in r}, key=list(rows[0]).index)
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows(by_inertia.values())
+    text = table(rows) + "\n" + inertia_table(by_inertia)
     (OUT / "table.md").write_text(text)
     print(text)
     figure(runs, OUT / "pulley_study.png")
