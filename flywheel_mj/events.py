@@ -60,6 +60,8 @@ STOP_BAND = 4.0
 MAX_EVENTS_PER_STEP = 8
 #: The root is bracketed to this fraction of the step (a few ulps of the sub-step time).
 ROOT_TOL = 1e-13
+#: The end stop held on at x = 0 after a located entry: the limit acts where x < margin.
+STOP_HOLD_MARGIN = float(np.nextafter(0.0, 1.0))
 #: The stuck branch: a friction torque no input of the actuators' range can overcome.
 HOLD_FRICTION = 1e12
 
@@ -90,6 +92,7 @@ class EventStepper:
         self.slide_qpos = int(model.joint(HANDLE_SLIDE).qposadr[0])
         self.slide_joint = int(model.joint(HANDLE_SLIDE).id)
         self.slide_limited = bool(model.jnt_limited[self.slide_joint])
+        self.slide_margin = float(model.jnt_margin[self.slide_joint])
         self.joins: tuple[float, ...] = ()
         if strap:
             config = strap_config(model)
@@ -240,6 +243,12 @@ class EventStepper:
                 records.append((tau, self._records(data)))
             if kind == "stop":
                 data.qvel[self.dof] = 0.0
+            if kind in ("end_stop", "end_release"):
+                # x = 0 itself belongs to the free side (MuJoCo's limit acts where x < 0) and
+                # the root may leave x there: entering, hold the limit on for the rest of
+                # the step (a margin of the smallest double: the limit's spring moves by
+                # 5e-324 m).
+                self.post_stop = kind == "end_stop"
             if kind in ("turnaround", "join"):
                 # The rest of the step is on the piece past the join (θ moves away from
                 # it; the root may leave θ on the join itself): hold it, so that no stage
@@ -248,6 +257,7 @@ class EventStepper:
             self.log.append((k * h + offset + tau, kind))
             offset += tau
         self.post_piece = 0.0
+        self.post_stop = False
         data.time = t_start + h
         self._write_records(data, records)
 
@@ -351,6 +361,7 @@ class EventStepper:
     lock_law = 0.0    # the strap's tension law held during a location (plugin branch lock)
     lock_piece = 0.0  # the piece of the winding law held during a location
     post_piece = 0.0  # the piece held for the rest of a grid step after a join
+    post_stop = False  # the end stop's limit held on for the rest of a grid step
     join: float | None = None  # the join being located
 
     def _next_piece(self, theta_a: float, theta_b: float) -> int:
@@ -427,11 +438,14 @@ class EventStepper:
         self._set_input(data, k, offset, held_torque, length)
         m.opt.timestep = length
         m.dof_solref[self.dof, 0] = self.solref * (length / self.h)
+        if self.post_stop:
+            m.jnt_margin[self.slide_joint] = STOP_HOLD_MARGIN
         try:
             mujoco.mj_step(m, data)
         finally:
             m.opt.timestep = self.h
             m.dof_solref[self.dof, 0] = self.solref
+            m.jnt_margin[self.slide_joint] = self.slide_margin
 
     def _forward_sample(self, data, k, offset, held_torque) -> dict:
         self._set_input(data, k, offset, held_torque, exact=False)  # for detection only

@@ -40,7 +40,8 @@ def export_spec(device: Device = Device(), sim: Simulation = Simulation()) -> mu
 #: Model arrays that the written XML must reproduce bit for bit (everything the dynamics
 #: and the strap read; cameras, lights and the drawing-only geoms' orientations may differ).
 EXACT_FIELDS = ("body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_inertia",
-                "jnt_axis", "jnt_pos", "dof_damping", "dof_dampingpoly", "dof_frictionloss",
+                "jnt_axis", "jnt_pos", "jnt_limited", "jnt_range", "jnt_solref", "jnt_solimp",
+                "jnt_margin", "dof_damping", "dof_dampingpoly", "dof_frictionloss",
                 "dof_solref", "dof_solimp", "dof_armature", "actuator_gear", "actuator_ctrlrange",
                 "actuator_forcerange", "site_pos", "plugin_attr", "qpos0", "key_qpos", "key_qvel")
 

@@ -84,10 +84,10 @@ def _version(code: int) -> str:
 
 
 def _running_version(lib: ctypes.CDLL) -> str:
-    try:
-        return _version(int(ctypes.CDLL(None).mj_version()))
-    except (AttributeError, OSError):
-        return "of another version"
+    """The running engine's version, as `_version` writes it (mujoco is imported by now:
+    `load` imports it first; libmujoco's symbols are not global, so not through ctypes)."""
+    import mujoco
+    return _version(int(mujoco.mj_version()))
 
 
 def state_index(plugin_name: str, what: str) -> int:

@@ -149,3 +149,41 @@ def test_the_strap_ringing_is_what_limits_rk4_after_a_kink():
     """The strap's natural frequency sets RK4's error after the kinks: at 1 ms ω_n·h ≈ 0.32
     for the default strap (the estimate `ringing_bound` uses)."""
     assert strap.natural_frequency(STRAP) * 1e-3 == pytest.approx(0.319, abs=1e-3)
+
+
+def test_only_the_remaining_kinks_are_located():
+    """The anchor's half turn has no kink: on a plain drum nothing is located at the joins
+    (p is C2 there); with a strap that builds up (κ ≠ 0, p″ jumps by κ) both joins of each
+    half turn are; the kink's turnaround is; the end stop's entry and release are, as are
+    the strap's slack ↔ taut switches."""
+    pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+
+    def kinds(device):
+        out: dict[str, int] = {}
+        for _, kind in simulate(device, pulls, Simulation()).meta["located_events"]:
+            out[kind] = out.get(kind, 0) + 1
+        return out
+
+    plain, built, kink = kinds(STRAP), kinds(STRAP.replace(strap_thickness=0.004)), kinds(
+        STRAP.replace(turnaround="kink"))
+    assert "join" not in plain and "turnaround" not in plain
+    assert built["join"] >= 4 and built["join"] % 2 == 0 and "turnaround" not in built
+    assert kink["turnaround"] >= 3 and "join" not in kink
+    for found in (plain, built, kink):
+        assert found["end_stop"] >= 1 and found["end_release"] >= 1
+        assert found["slack"] >= 1 and found["taut"] >= 1
+
+
+def test_through_the_end_stop_rk4_keeps_its_order_with_events_located():
+    """The strap workout: the rewound strap pulls the handle into the end stop (the limit's
+    force jumps by its damping term as x crosses 0, located) and lets it out. MuJoCo's runs
+    at 1, 0.5 and 0.25 ms converge at order 4 ± 0.3 (measured 3.97): the entry is on the
+    limit's branch from its first stage. What the order does not reach is the limit's
+    force reaching 0 inside the housing (a kink, not located: MuJoCo's limit cannot be
+    continued past it) and the strap's ringing."""
+    pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+    runs = [simulate(STRAP, pulls, Simulation(dt=dt)) for dt in (1e-3, 5e-4, 2.5e-4)]
+    e1 = np.max(np.abs(runs[0].omega - runs[1].omega[::2]))
+    e2 = np.max(np.abs(runs[1].omega[::2] - runs[2].omega[::4]))
+    assert math.log2(e1 / e2) == pytest.approx(4.0, abs=0.3)
+    assert any(kind == "end_stop" for _, kind in runs[0].meta["located_events"])

@@ -40,11 +40,21 @@ REPLAY = textwrap.dedent("""
 """)
 
 
-def replay(tmp_path, assignments, mode):
+def replay(tmp_path, assignments, mode, via_cli=True):
     run, export = tmp_path / "run", tmp_path / "export"
+    tmp_path.mkdir(parents=True, exist_ok=True)
     # located event steps belong to the driver, not to the model: the fixed step (events = off)
-    sets = [a for kv in ["input=held", "events=off", *assignments] for a in ("--set", kv)]
-    assert main(["simulate", *sets, "--out", str(run)]) == 0
+    # unless the case says otherwise; the ODE agreement plays no part in a replay
+    sets = [a for kv in ["input=held", "events=off", "agreement=off", *assignments]
+            for a in ("--set", kv)]
+    if via_cli:
+        assert main(["simulate", *sets, "--out", str(run)]) == 0
+    else:  # the run in-process (the CLI would also compare it with the ODE reference)
+        from flywheel_mj.config import load_config
+        from flywheel_mj.driver import simulate
+        config = load_config(None, sets[1::2])
+        run.mkdir(parents=True)
+        simulate(config.device, config.profile, config.sim).to_csv(run / "trajectory.csv")
     assert main(["export", *sets, "--out", str(export)]) == 0
     script = tmp_path / "replay.py"
     script.write_text(REPLAY)
@@ -65,18 +75,48 @@ def replay(tmp_path, assignments, mode):
     ("strap: 4 turnarounds under a constant pull, Euler",
      ["mode=strap", "profile=constant", "amplitude=20", "reps=1", "rep_duration=8", "rest=0",
       "integrator=euler"], "strap"),
+    ("strap: a strap that builds up", ["mode=strap", "strap_thickness=0.004"], "strap"),
+    ("strap: a cone", ["mode=strap", "wound_radius=0.08"], "strap"),
+    ("strap: the textbook kink", ["mode=strap", "turnaround=kink"], "strap"),
 ])
 def test_exported_model_reproduces_simulate_bit_for_bit(tmp_path, case, assignments, mode):
-    diffs, data = replay(tmp_path, assignments, mode)
+    diffs, data = replay(tmp_path, assignments, mode, via_cli=not any(
+        a.split("=")[0] in WINDING for a in assignments))
     expected = {"theta", "omega"} | ({"x_handle", "v_handle"} if mode == "strap" else set())
     assert set(diffs) == expected
     assert all(v == 0.0 for v in diffs.values()), (case, diffs)
     assert np.max(np.abs(data[:, 2])) > 1.0  # the wheel moved (ω column, rad/s)
-    if mode == "strap":  # through ≥ 3 turnarounds: θ crosses θ_end = L/r (columns t, theta, ...)
-        side = np.sign(data[:, 1] - Device().turnaround_angle)
+    if mode == "strap":  # through ≥ 3 turnarounds: θ crosses θ_end (columns t, theta, ...)
+        keys = dict(a.split("=") for a in assignments if a.split("=")[0] in WINDING)
+        device = Device(**{k: WINDING[k](v) for k, v in keys.items()})
+        side = np.sign(data[:, 1] - device.turnaround_angle)
         assert np.count_nonzero(side[1:] != side[:-1]) >= 3, case
         tension = np.genfromtxt(tmp_path / "run" / "trajectory.csv", delimiter=",", names=True)["strap_tension"]
         assert np.any(tension == 0.0) and np.any(tension > 10.0)  # slack and taut phases
+
+
+#: the winding keys of the cases above, and their types
+WINDING = {"strap_thickness": float, "wound_radius": float, "turnaround": str}
+
+
+def test_replay_of_a_located_run_is_bit_for_bit_only_without_events(tmp_path):
+    """events = locate (the default) cuts the steps with an event inside; the model alone
+    cannot, so the plain `mj_step` replay of a located run equals it only up to the first
+    located event (here: none, a frictionless plain drum under a constant pull, where
+    the anchor's half turn needs no event), and differs after one (the strap workout's
+    first slack switch)."""
+    smooth = ["mode=strap", "friction=0", "profile=constant", "amplitude=20", "reps=1",
+              "rep_duration=4", "rest=0", "t_end=4", "events=locate"]
+    diffs, _ = replay(tmp_path / "smooth", smooth, "strap")
+    assert all(v == 0.0 for v in diffs.values()), diffs
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.profiles import ConstantPulse, PulseTrain
+    same = simulate(Device(mode="strap", friction=0.0), PulseTrain(ConstantPulse(20.0, 4.0), (0.0,)),
+                    Simulation(t_end=4.0, input="held"))
+    assert same.meta["events"] == "locate" and same.meta["located_events"] == []
+    assert same.theta.max() > same.device.turnaround_angle + 3.0  # through the half turn
+    diffs, _ = replay(tmp_path / "located", ["mode=strap", "events=locate"], "strap")
+    assert diffs["omega"] > 0.0
 
 
 def test_export_refuses_nothing_it_cannot_write_exactly():

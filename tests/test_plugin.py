@@ -1,7 +1,6 @@
 """The engine plugins: the strap's law at sampled states, what they record per step,
 threads, bad MJCF, registration through `import mujoco`, no global callback anywhere."""
 
-import math
 import pathlib
 import subprocess
 import sys
@@ -193,9 +192,16 @@ def test_mujoco_batch_runs_the_device():
 
 
 def test_no_global_callback_in_the_package():
+    """No source sets a global callback, and a strap run (fast and plain paths, events
+    located) leaves every physics callback of the process unset."""
     sources = sorted(pathlib.Path(flywheel_mj.__file__).parent.rglob("*.py"))
     assert sources
     assert not [p for p in sources if "set_mjcb" in p.read_text()]
+    from flywheel_mj.driver import simulate
+    for fast in (True, False):
+        simulate(STRAP, PULLS, Simulation(t_end=3.0), fast=fast)
+        for name in ("passive", "control", "act_bias", "act_dyn", "act_gain", "sensor"):
+            assert getattr(mujoco, f"get_mjcb_{name}")() is None, name
 
 
 BAD_CONFIGS = [
@@ -261,9 +267,15 @@ def test_load_on_its_own_imports_mujoco_first(tmp_path):
 
 
 def test_the_plugin_checks_the_engine_version():
+    """The library was compiled against the headers of the running engine: its ABI code,
+    the engine's mj_version() and the wheel's version string are one version (4.0.1 →
+    4000001), and the library says so in the message it would give on a mismatch."""
     from flywheel_mj import plugin
     lib = plugin.load()
     assert lib.flywheel_mj_plugin_abi() == mujoco.mj_version()
     assert lib.flywheel_mj_plugin_registered() == 1
     assert plugin.load() is lib  # once per process
-    assert math.isfinite(float(mujoco.mj_version()))
+    major, minor, patch = (int(v) for v in mujoco.__version__.split(".")[:3])
+    assert mujoco.mj_version() == 1_000_000 * major + 1_000 * minor + patch
+    assert plugin._version(lib.flywheel_mj_plugin_abi()) == mujoco.__version__
+    assert plugin._running_version(lib) == mujoco.__version__
