@@ -149,7 +149,7 @@
         <!-- The end stop: the handle cannot pass the housing, x ≥ 0, a native joint limit
              with time constant 10 ms, critically damped, and constant impedance 0.99
              (solimplimit d0 = dwidth = 0.99), so the limit's reference acceleration is
-             −b·v − k·x with b = 2/(0.99·0.01) and k = 1/(0.99²·0.01²) (models/README.md). -->
+             −b·v − k·x with b = 2/(0.99·0.01) and k = 1/(0.99·0.01²) (models/README.md). -->
         <joint name="handle_slide" class="handle" limited="true" range="0 1000"
                solreflimit="0.01 1" solimplimit="0.99 0.99 0.001"/>
         <inertial pos="0 0 0" mass="0.2" diaginertia="2e-4 2e-4 2e-4"/>

@@ -456,3 +456,35 @@ def test_constant_pull_anchor_plain_drum_is_fourth_order_without_events():
     assert run.theta.max() > device.geometry.theta_end + math.pi  # through the half turn
     p_kink, _, _ = order(device.replace(turnaround="kink"))
     assert p_kink < 3.0
+
+
+def test_the_end_stop_is_the_stated_soft_limit_law():
+    """MuJoCo's limit on handle_slide at random states, against the law the reference
+    restates (models/README.md): for x < 0, a_ref = −b·v − k·x with b = 2/(d·τ),
+    k = 1/(d·τ²); f = max(0, (a_ref − a_unc)/(A + R)), R = A·(1 − d)/d, A = 1/m;
+    a = a_unc + A·f; nothing for x ≥ 0. The rigid mode leaves only the user force on the
+    handle (a_unc = F/m). MuJoCo's solver reaches the same numbers to its round-off: the
+    terms are up to b·|v| and k·|x| (≈ 1e3·a), so 1e-12 of the largest term."""
+    device = Device(handle_mass=0.2)
+    model = compile_model(device)
+    d = mujoco.MjData(model)
+    dof = model.joint("handle_slide").dofadr[0]
+    force = model.actuator("user_force").id
+    mass, A = device.handle_mass, 1.0 / device.handle_mass
+    b, k, R = 2.0 / (STOP_D * STOP_TAU), 1.0 / (STOP_D * STOP_TAU**2), A * (1 - STOP_D) / STOP_D
+    rng = np.random.default_rng(11)
+    clipped = pushed = 0
+    for _ in range(300):
+        x, v, f_user = rng.uniform(-5e-3, 2e-3), rng.uniform(-2.0, 2.0), rng.uniform(-80.0, 40.0)
+        d.qpos[:] = [0.0, x]
+        d.qvel[:] = [0.0, v]
+        d.ctrl[force] = f_user
+        mujoco.mj_forward(model, d)
+        a_unc = f_user / mass
+        f = max(0.0, (-b * v - k * x - a_unc) / (A + R)) if x < 0 else 0.0
+        scale = b * abs(v) + k * abs(x) + abs(a_unc)
+        assert d.qacc[dof] == pytest.approx(a_unc + A * f, abs=1e-12 * scale)
+        assert d.qfrc_constraint[dof] == pytest.approx(f, abs=1e-12 * scale * mass)
+        clipped += x < 0 and f == 0.0
+        pushed += f > 0.0
+    assert clipped > 10 and pushed > 100
