@@ -33,9 +33,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP, STRAP_LEVER_ARM, STRAP_PAID_OUT,
+from .model import (HANDLE_SLIDE, HINGE, STRAP, STRAP_LEVER_ARM, STRAP_PAID_OUT,
                     STRAP_STRETCH, STRAP_STRETCH_RATE, STRAP_TENSION, STRAP_TORQUE, USER_FORCE,
-                    USER_TORQUE, compile_model)
+                    USER_TORQUE, compile_model, input_slot)
 from .params import Device, ParameterError, Simulation, check_input_range
 from . import plugin
 from .errors import SimulationDiverged
@@ -178,7 +178,7 @@ def control_matrix(model: mujoco.MjModel, actuator: int, starts: np.ndarray,
     n = len(starts)
     controls = np.zeros((n, model.nu + model.nuserdata))
     controls[:, actuator] = starts
-    slot = model.nu + INPUT_SLOTS[lay.actuator_name(actuator)]
+    slot = model.nu + input_slot(model, lay.actuator_name(actuator))
     if stages is not None:
         controls[:, slot], controls[:, slot + 1] = quadratic_coefficients(stages, sim.dt)
     if omega_max:

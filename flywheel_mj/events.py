@@ -42,11 +42,11 @@ import math
 import mujoco
 import numpy as np
 
-from .model import (HANDLE_SLIDE, HINGE, INPUT_SLOTS, STRAP_LOCK_SLOT, STRAP_TORQUE, STRAP_UNCLIPPED,
-                    USER_TORQUE, strap_config)
+from .model import (HANDLE_SLIDE, HINGE, STRAP_TORQUE, STRAP_UNCLIPPED, USER_TORQUE, input_slot,
+                    strap_config, strap_lock_slot)
 from .reference.pulley import ARC, FIRST, SECOND, PulleyGeometry
 
-#: The piece lock's value (userdata slot STRAP_LOCK_SLOT + 1) of each piece of the law.
+#: The piece lock's value (the strap's second lock slot) of each piece of the law.
 PIECE_LOCK = {FIRST: -1.0, SECOND: 1.0, ARC: 2.0}
 
 #: |ω| at or below this counts as stuck (rad/s): the no-slip pass holds a stuck wheel to
@@ -76,6 +76,11 @@ class EventStepper:
     u at each step's start, middle and end, the latter a left limit) give every sub-step
     the quadratic through u at its own start, middle and end. `step(data, k)` takes data
     from the state at t_k to t_{k+1}. `log` collects (time, kind) of every event located.
+
+    A location changes the model in place for the length of a sub-step (``opt.timestep``,
+    the hinge's friction ``dof_solref`` and ``dof_frictionloss``, the slide's
+    ``jnt_limited`` and ``jnt_margin``) and restores each in a ``finally``: a model is not
+    shared with other code or threads while a run steps it.
     """
 
     def __init__(self, model: mujoco.MjModel, controls: np.ndarray, actuator: int, *,
@@ -86,7 +91,8 @@ class EventStepper:
         self.dof = int(model.joint(HINGE).dofadr[0])
         self.qpos = int(model.joint(HINGE).qposadr[0])
         self.nu = model.nu
-        self.uslot = INPUT_SLOTS[layout.actuator_name(actuator)]  # in userdata
+        self.uslot = input_slot(model, layout.actuator_name(actuator))  # in userdata
+        self.lock_slot = strap_lock_slot(model) if strap else -1
         self.slot = model.nu + self.uslot                          # in a control row
         self.strap = strap
         self.slide_qpos = int(model.joint(HANDLE_SLIDE).qposadr[0])
@@ -416,8 +422,9 @@ class EventStepper:
             else:
                 data.userdata[self.uslot] = (4.0 * u[1] - 3.0 * u[0] - u[2]) / length
                 data.userdata[self.uslot + 1] = 2.0 * (u[0] - 2.0 * u[1] + u[2]) / (length * length)
-        data.userdata[STRAP_LOCK_SLOT] = self.lock_law
-        data.userdata[STRAP_LOCK_SLOT + 1] = self.lock_piece or self.post_piece
+        if self.lock_slot >= 0:
+            data.userdata[self.lock_slot] = self.lock_law
+            data.userdata[self.lock_slot + 1] = self.lock_piece or self.post_piece
 
     def _stage_values(self, k, offset, length):
         """u at the sub-step's start, middle and end (the grid step's own values where they

@@ -42,9 +42,11 @@ STRAP_PAID_OUT = "strap_paid_out"
 STRAP_LEVER_ARM = "strap_lever_arm"  #: p′(θ) = dp/dθ, m
 STRAP_TORQUE = "strap_torque"  #: the strap's torque on the wheel, N m
 STRAP_UNCLIPPED = "strap_unclipped_tension"  #: k·s + c·ṡ, N (negative while slack)
-#: userdata slots (a, b, v_max, hold) of each user actuator's input (see models/flywheel.xml).
+#: userdata slots (a, b, v_max, hold) of each user actuator's input in the shipped file
+#: (models/flywheel.xml); a compiled model's own are `input_slot` (its config attributes).
 INPUT_SLOTS = {USER_TORQUE: 0, USER_FORCE: 4}
-#: userdata slots of the strap's branch locks (tension law, piece; models/README.md).
+#: userdata slots of the strap's branch locks (tension law, piece; models/README.md) in the
+#: shipped file; a compiled model's own is `strap_lock_slot`.
 STRAP_LOCK_SLOT = 8
 
 
@@ -122,18 +124,40 @@ def build_spec(device: Device = Device()) -> mujoco.MjSpec:
 
 def strap_config(model: mujoco.MjModel) -> dict[str, str]:
     """The config attributes of the compiled model's `flywheel.strap` instance, name → value
-    as written (SI: radius and length in m, stiffness in N/m, damping in N s/m).
-
-    MuJoCo keeps them as one NUL-separated string per instance, in the order of the
-    plugin's attribute list (`flywheel_mj.plugin.STRAP_ATTRIBUTES`).
+    as written (SI: radius and length in m, stiffness in N/m, damping in N s/m; an
+    attribute not given is "").
     """
     from .plugin import STRAP_ATTRIBUTES
     i = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_PLUGIN, STRAP))
     if i < 0:
         raise ParameterError(f"the model has no plugin instance named {STRAP!r}")
-    end = model.plugin_attradr[i + 1] if i + 1 < model.nplugin else len(model.plugin_attr)
-    values = bytes(model.plugin_attr[model.plugin_attradr[i]:end]).decode().split("\0")
-    return dict(zip(STRAP_ATTRIBUTES, values))
+    return _plugin_config(model, i, STRAP_ATTRIBUTES)
+
+
+def _plugin_config(model: mujoco.MjModel, instance: int, attributes) -> dict[str, str]:
+    """MuJoCo keeps an instance's config as one NUL-separated string, in the order of the
+    plugin's attribute list (`flywheel_mj.plugin.STRAP_ATTRIBUTES`, `INPUT_ATTRIBUTES`)."""
+    end = model.plugin_attradr[instance + 1] if instance + 1 < model.nplugin else len(model.plugin_attr)
+    values = bytes(model.plugin_attr[model.plugin_attradr[instance]:end]).decode().split("\0")
+    return dict(zip(attributes, values))
+
+
+def _address(text: str) -> int:
+    return int(float(text)) if text.strip() else -1
+
+
+def input_slot(model: mujoco.MjModel, actuator: str) -> int:
+    """The first of the four userdata slots (a, b, v_max, hold) of the `flywheel.input`
+    actuator named `actuator`, from its config attribute ``userdata`` (−1: none)."""
+    from .plugin import INPUT_ATTRIBUTES
+    instance = int(model.actuator_plugin[model.actuator(actuator).id])
+    return _address(_plugin_config(model, instance, INPUT_ATTRIBUTES)["userdata"])
+
+
+def strap_lock_slot(model: mujoco.MjModel) -> int:
+    """The first of the strap's two branch-lock slots in userdata, from its config attribute
+    ``userdata`` (−1: none)."""
+    return _address(strap_config(model)["userdata"])
 
 
 def strap_instance(spec: mujoco.MjSpec):

@@ -279,3 +279,17 @@ def test_the_model_folder_has_its_card_license_and_picture():
         assert (folder / name).is_file(), name
     assert "flywheel.png" in (folder / "README.md").read_text()
     assert (folder / "flywheel.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_userdata_slots_are_read_from_the_model():
+    """The driver finds the input's and the strap locks' userdata slots in the compiled
+    model's plugin config; the shipped file's are the module's constants, and a model
+    whose XML moves them is followed."""
+    from flywheel_mj.model import INPUT_SLOTS, STRAP_LOCK_SLOT, input_slot, strap_lock_slot
+    m = compile_model(Device(mode="strap"))
+    assert {name: input_slot(m, name) for name in INPUT_SLOTS} == INPUT_SLOTS
+    assert strap_lock_slot(m) == STRAP_LOCK_SLOT
+    xml = device_path().read_text().replace('<config key="userdata" value="8"/>',
+                                            '<config key="userdata" value="20"/>')
+    moved = mujoco.MjModel.from_xml_string(xml)
+    assert strap_lock_slot(moved) == 20
