@@ -90,8 +90,8 @@ def test_lossless_work_equals_kinetic_energy(integrator, input_mode):
     # of ∫τ dt, off by (h²/12)·(τ'(T) − τ'(0)) = −(h²/12)·π·τ0/T per sine pulse (the h/2
     # term vanishes, τ = 0 at both ends): 2.06e-7 of each pulse's ∫τ = 2τ0T/π, so 4.1e-7 in
     # K ∝ ω² (measured 4.11e-7); 1e-6 bounds it.
-    omega_exact = 3 * 2 * 1.8 * 2.0 / (np.pi * 0.18)
-    assert traj.K[-1] == pytest.approx(0.5 * 0.18 * omega_exact**2, rel=1e-6 if input_mode == "held"
+    omega_exact = 3 * 2 * 1.8 * 2.0 / (np.pi * dev.inertia)
+    assert traj.K[-1] == pytest.approx(0.5 * dev.inertia * omega_exact**2, rel=1e-6 if input_mode == "held"
                                        or integrator != "rk4" else 1e-12)
 
 
@@ -144,7 +144,7 @@ def test_trajectory_columns_and_units():
                                "tau_drag", "tau_coulomb", "tau_net", "L", "K"]
     assert all(len(v) == 1001 for v in cols.values())
     assert cols["t"][0] == 0.0 and cols["t"][-1] == pytest.approx(1.0)
-    np.testing.assert_allclose(cols["L"], 0.18 * cols["omega"])
+    np.testing.assert_allclose(cols["L"], traj.device.inertia * cols["omega"], rtol=4 * np.finfo(float).eps)
     np.testing.assert_allclose(cols["P"], cols["tau_user"] * cols["omega"])
 
 
