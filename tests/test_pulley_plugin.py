@@ -488,3 +488,21 @@ def test_the_end_stop_is_the_stated_soft_limit_law():
         clipped += x < 0 and f == 0.0
         pushed += f > 0.0
     assert clipped > 10 and pushed > 100
+
+
+def test_the_farthest_handle_is_l_plus_r0_in_a_slow_run():
+    """A light constant pull (5 N) through the anchor's half turn: the paid-out length peaks at
+    L + r0 (sampled at the grid, within r0·(ω·h)²/2 of the peak of r0·cos), where the lever
+    arm passes 0; the handle goes past L (the kink's farthest) by about r0 (its farthest is
+    within the strap's largest stretch of L + r0)."""
+    device = Device(mode="strap", friction=0.0)
+    sim = Simulation(t_end=3.0)
+    traj = simulate(device, PulseTrain(ConstantPulse(5.0, 3.0), (0.0,)), sim)
+    g = device.geometry
+    k = int(np.argmax(traj.paid_out))
+    w = float(np.max(np.abs(traj.omega)))
+    assert traj.theta.max() > g.theta_end + 0.5 * math.pi
+    assert abs(traj.paid_out[k] - (g.length + g.r0)) <= g.r0 * (w * sim.dt) ** 2 / 2
+    assert abs(traj.theta[k] - (g.theta_end + 0.5 * math.pi)) <= w * sim.dt
+    assert abs(traj.x.max() - (g.length + g.r0)) <= np.max(np.abs(traj.stretch))
+    assert np.max(np.abs(traj.stretch)) < 0.01 * g.r0
