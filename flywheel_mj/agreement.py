@@ -55,6 +55,14 @@ def compare(traj: Trajectory, ref) -> Agreement:
         input=traj.sim.input, reference=ref)
 
 
+def check_inputs(device, sim) -> None:
+    """Refuse (ParameterError), before any run, a strap device the ODE reference cannot
+    solve when the run's agreement is on (a strap shorter than a thousandth of a turn)."""
+    if device.mode == "strap" and sim.agreement == "on":
+        from .reference.strap import check_device
+        check_device(device)
+
+
 def reference_for(traj: Trajectory, profile, *, omega0: float | None = None):
     """The ODE reference for `traj`'s device, profile, times and input mode: the 1-DOF
     stick-slip ODE (rigid mode) or the 2-DOF strap ODE with slack and turnaround events."""
@@ -72,6 +80,27 @@ def reference_for(traj: Trajectory, profile, *, omega0: float | None = None):
     return dataclasses.replace(ref, theta=ref.theta + theta0) if theta0 else ref
 
 
-def agreement(traj: Trajectory, profile) -> Agreement:
-    """Solve the reference for `traj` and compare."""
-    return compare(traj, reference_for(traj, profile))
+def agreement(traj: Trajectory, profile) -> Agreement | None:
+    """Solve the reference for `traj` and compare; None with ``agreement = "off"`` (the
+    run's Simulation: MuJoCo alone). A run whose agreement falls outside the bound that
+    `flywheel-mj validate` holds such a run to (`validate.run_bound`) is warned of in one
+    line."""
+    if traj.sim.agreement == "off":
+        return None
+    agree = compare(traj, reference_for(traj, profile))
+    warn_outside(traj, agree)
+    return agree
+
+
+def warn_outside(traj: Trajectory, agree: Agreement) -> bool:
+    """Warn (`flywheel_mj.errors.warn`, one line) when max|Δω| exceeds the bound of
+    `validate.run_bound` for this run; True if it did."""
+    from .validate import run_bound
+    bound = run_bound(traj.device, traj.sim, agree.reference)
+    if bound is None or agree.max_abs_omega <= bound:
+        return False
+    from .errors import warn
+    warn(f"MuJoCo is {agree.max_rel_omega:.3g} (relative) off the ODE reference, max |Δω| = "
+         f"{agree.max_abs_omega:.3g} rad/s at t = {agree.worst_time:g} s, beyond the {bound:.3g} rad/s "
+         f"that validate holds such a run to: lower dt (now {traj.sim.dt:g} s) or check the device")
+    return True

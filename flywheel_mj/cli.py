@@ -94,6 +94,8 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
 
     t0 = time.perf_counter()
     check_run_size(config, out_dir, video=video)
+    from .agreement import check_inputs
+    check_inputs(config.device, config.sim)
     from .progress import bar
     traj = simulate(config.device, config.profile, config.sim,
                     progress=bar(config.sim.n_steps, "step") if config.sim.n_steps > 100_000 else None)
@@ -107,7 +109,8 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
         traj.to_csv(stage / "trajectory.csv")
         summary = {"parameters": config.as_dict(), "session": metrics.as_dict(),
                    "agreement_with_ode": agree.as_dict() if agree is not None else {
-                       "skipped": "drive = person: no ODE reference for the closed-loop person"}}
+                       "skipped": "drive = person: no ODE reference for the closed-loop person"
+                       if "person" in traj.meta else "agreement = off: MuJoCo only"}}
         if plot:
             from .plots import save_workout_figure  # matplotlib: imported only to draw
             save_workout_figure(traj, stage / "workout.png",
@@ -143,6 +146,8 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
              f"{config.device.drag_factor:.4g})")
     if agree is not None:
         echo(agree.summary())
+    elif "person" not in traj.meta:
+        echo("agreement = off: no ODE reference computed (MuJoCo only)")
     else:
         echo(f"person: {traj.meta['reps_completed']} of {traj.meta['person']['reps']} reps "
              f"completed; energy balance residual {metrics.balance_residual:.2e} J (no ODE "

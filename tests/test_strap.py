@@ -46,9 +46,12 @@ def test_energy_balance_closes(model):
     traj = simulate(STRAP.replace(strap_model=model), PULLS, Simulation())
     scale = np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt
     assert traj.balance_residual() <= 1e-10 * scale
-    # The handle gets exactly what the integrator applied: m·Δv = h·(F̄ − T̄).
+    # The handle gets exactly what the integrator applied: m·Δv = h·(F̄ − T̄ + S̄), S̄ the
+    # housing's stop (each rep's rewinding wheel pulls the handle into it)
+    stop = traj.stop_step if len(traj.stop_step) else np.zeros(len(traj.force_step))
+    assert stop.max() > 0.0
     np.testing.assert_allclose(STRAP.handle_mass * np.diff(traj.v),
-                               traj.dt * (traj.force_step - traj.tension_step), rtol=0, atol=1e-13)
+                               traj.dt * (traj.force_step - traj.tension_step + stop), rtol=0, atol=1e-13)
     # Friction never feeds the wheel, except within a step where ω changes sign: there the
     # step's mean friction torque times its mean ω may come out slightly negative, by at
     # most τ_c·h·|Δω| (one step's friction impulse over the crossing).
@@ -78,15 +81,16 @@ def test_linear_strap_dissipation_converges_to_c_sdot_squared():
 
 
 def test_a_slack_strap_transmits_no_force():
-    """Released toward the pulley with v0 < 0 and no force, the handle coasts at constant v:
-    the plugin records zero tension at every stage and the wheel stays still."""
+    """Released toward the pulley with v0 < 0 and no force, 0.3 m out (clear of the housing
+    for the 0.5 s), the handle coasts at constant v: the plugin records zero tension at every
+    stage and the wheel stays still."""
     from flywheel_mj.driver import Layout, configure, run_plain
     dev = STRAP.replace(friction=0.0)
     m = compile_model(dev)
     sim = Simulation(t_end=0.5, integrator="rk4")
     configure(m, sim)
     lay = Layout.of(m)
-    init = initial_state(m, v0=-0.3)
+    init = initial_state(m, v0=-0.3, x0=0.3, theta0=0.3 / dev.pulley_radius)
     states, sensors = run_plain(m, sim, init, np.zeros((sim.n_steps, m.nu + m.nuserdata)))
     assert np.all(states[:, lay.state_qvel + lay.handle_dof] == -0.3)
     tension_step = states[1:, lay.strap_record]
@@ -109,8 +113,11 @@ def test_stiff_strap_converges_to_the_rigid_device():
 
 
 def test_the_yo_yo_reverses_the_handle_at_full_strap_length():
-    traj = simulate(STRAP, PULLS, Simulation(t_end=2.0))
-    theta_end = STRAP.turnaround_angle
+    """The textbook yo-yo (turnaround = kink): the lever arm jumps from +r to −r and the
+    damper's tension with it (the anchor's smooth half turn: tests/test_pulley_reference.py)."""
+    kink = STRAP.replace(turnaround="kink")
+    traj = simulate(kink, PULLS, Simulation(t_end=2.0))
+    theta_end = kink.turnaround_angle
     k = int(np.argmax(traj.theta > theta_end))
     assert k > 0, "the strap never reached its end"
     assert traj.x[k - 1] == pytest.approx(STRAP.strap_length, abs=0.02)  # stretch ~ T/k
@@ -175,3 +182,62 @@ def test_an_unstable_strap_is_stopped_not_returned(tmp_path, monkeypatch):
     assert main(["simulate", "--set", "mode=strap", "--set", "strap_stiffness=1e8", "--set",
                  "integrator=euler", "--set", "t_end=3", "--out", str(out)]) == 2
     assert not out.exists()
+
+
+# ---------------------------------------------------------------- the agreement's switch
+
+def test_agreement_off_runs_mujoco_alone(tmp_path, capsys, monkeypatch):
+    """agreement = off: no ODE reference is solved (solve_strap would raise here), the
+    summary says it was skipped, the printed table says so in one line."""
+    import json
+
+    import flywheel_mj.reference.strap as ref_strap
+    from flywheel_mj.agreement import agreement
+
+    def refuse(*a, **k):
+        raise AssertionError("the reference ran")
+    monkeypatch.setattr(ref_strap, "solve_strap", refuse)
+    sim = Simulation(t_end=0.5, agreement="off")
+    assert agreement(simulate(STRAP, PULLS, sim), PULLS) is None
+    out = tmp_path / "off"
+    assert main(["simulate", "--set", "mode=strap", "--set", "agreement=off", "--set", "t_end=0.5",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["agreement_with_ode"] == {"skipped": "agreement = off: MuJoCo only"}
+    assert "agreement = off" in capsys.readouterr().out
+
+
+def test_a_strap_too_short_is_refused_before_the_run(tmp_path, capsys):
+    """strap_length = 1e-9 m (θ_end = 8e-9 rad): refused in one line naming the key and its
+    lower limit, before MuJoCo runs (within a second of CPU), no folder left behind."""
+    import time
+    out = tmp_path / "short"
+    t0 = time.process_time()
+    assert main(["simulate", "--set", "mode=strap", "--set", "strap_length=1e-9",
+                 "--out", str(out)]) == 2
+    assert time.process_time() - t0 < 1.0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "strap_length must be at least" in err[0] and not out.exists()
+
+
+def test_an_agreement_outside_the_validated_bound_warns():
+    """A run compared with the reference of a strap 1% stiffer than the one MuJoCo ran:
+    the difference is physics, far outside the 1e-8 relative that validate holds a smooth
+    RK4 strap run to, and one `FlywheelWarning` (the command's `flywheel-mj: warning:`
+    line) says so; the run's own reference is within the bound and says nothing."""
+    import dataclasses
+    import warnings
+
+    from flywheel_mj.agreement import compare, reference_for, warn_outside
+    from flywheel_mj.errors import FlywheelWarning
+    dev = STRAP.replace(friction=0.0, strap_length=100.0)
+    traj = simulate(dev, PULLS, Simulation(t_end=1.0))
+    own = compare(traj, reference_for(traj, PULLS))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert not warn_outside(traj, own)
+        other = dataclasses.replace(traj, device=dev.replace(strap_stiffness=1.01 * dev.strap_stiffness))
+        assert warn_outside(traj, compare(traj, reference_for(other, PULLS)))
+    assert [w.category for w in caught] == [FlywheelWarning]
+    line = str(caught[0].message)
+    assert "\n" not in line and line.startswith("MuJoCo is") and "validate holds" in line

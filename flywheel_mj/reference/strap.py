@@ -956,17 +956,18 @@ def solve_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
 
 
 def check_span(P) -> None:
-    """Refuse a strap whose full winds lie closer than `_MIN_SPAN` turns (ParameterError)."""
-    if P.geometry is not None and P.geometry.span < 2.0 * math.pi * _MIN_SPAN \
-            and P.geometry.turnaround == "kink":
-        raise ParameterError(
-            f"strap_length must let the wheel turn at least {_MIN_SPAN:g} turn between the full "
-            f"winds (got strap_length = {P.L:g} m: {P.geometry.span / (2 * math.pi):.3g} turns)")
+    """Refuse a strap shorter than `_MIN_SPAN` turn of its drum (ParameterError)."""
     if P.geometry is not None and P.geometry.theta_end < 2.0 * math.pi * _MIN_SPAN:
         raise ParameterError(
             f"strap_length must be at least {_MIN_SPAN:g} turn of the drum, "
-            f"{2 * math.pi * _MIN_SPAN * P.r:.3g} m here (got {P.L:g} m): shorter, the strap's "
-            "events follow each other without end")
+            f"{2 * math.pi * _MIN_SPAN * P.r:.3g} m here (got {P.L:g} m): shorter, the strap "
+            "reference's events (slack, taut, the stop, the joins) follow each other without end")
+
+
+def check_device(device) -> None:
+    """The checks `solve_strap` makes of a device before it integrates (ParameterError),
+    for a caller to make before a run whose agreement it will compute."""
+    check_span(_Strap(device, device.strap_length))
 
 
 def _assemble(P, t_eval, out, force, run, u0, n_fast):

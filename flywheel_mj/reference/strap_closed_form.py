@@ -190,9 +190,12 @@ def rigid_torque_profile(profile, device):
     return _ScaledProfile(profile, r)
 
 
-class RigidStrapSolution(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class RigidStrapSolution:
     """The rigid-strap limit at the times t: theta (rad), omega (rad/s), x = p(θ) (m),
-    v = p′ω (m/s), tension (N, the strap force that keeps the handle on p(θ)), stuck."""
+    v = p′ω (m/s), tension (N, the strap force that keeps the handle on p(θ)), stuck, work
+    W = ∫F v dt (J, integrated with the state), events (none: the limit's only switches
+    are the wheel's stops)."""
 
     t: np.ndarray
     theta: np.ndarray
@@ -201,6 +204,8 @@ class RigidStrapSolution(NamedTuple):
     v: np.ndarray
     tension: np.ndarray
     stuck: np.ndarray
+    work: np.ndarray
+    events: tuple = ()
 
 
 def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float | None = None,
@@ -241,9 +246,9 @@ def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
 
         def force(t):
             return float(profile(t))
-    out = np.zeros((2, t_eval.size))
+    out = np.zeros((3, t_eval.size))
     stuck_out = np.zeros(t_eval.size, dtype=bool)
-    y = np.array([float(theta0), float(omega0)])
+    y = np.array([float(theta0), float(omega0), 0.0])
 
     def seg_of(theta, omega):
         for j, sg in enumerate(segs):
@@ -277,7 +282,7 @@ def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
                 _, q1, q2 = sg.payout(yy[0])
                 q1, q2 = float(q1), float(q2)
                 return [yy[1], (q1 * fa(tt) - m * q1 * q2 * yy[1] ** 2 - b * yy[1] - tc * sf)
-                        / (inertia + m * q1 * q1)]
+                        / (inertia + m * q1 * q1), fa(tt) * q1 * yy[1]]
             events: list[Any] = []
             for bound in (sg.lo, sg.hi):
                 if math.isfinite(bound):
@@ -307,7 +312,7 @@ def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
         run(float(a), float(c), force if input == "continuous" else (lambda t, F=force(a): F))
     last = t_eval >= cuts[-1]
     out[:, last] = y[:, None]
-    theta, omega = out
+    theta, omega, work = out
     p = np.zeros_like(theta)
     p1 = np.zeros_like(theta)
     p2 = np.zeros_like(theta)
@@ -320,4 +325,4 @@ def rigid_strap(device, profile, t_eval, *, input: str = "continuous", dt: float
             - tc * np.sign(omega)) / (inertia + m * p1 * p1)
     wdot = np.where(stuck_out, 0.0, wdot)
     tension = F - m * (p1 * wdot + p2 * omega ** 2)
-    return RigidStrapSolution(t_eval.copy(), theta, omega, p, p1 * omega, tension, stuck_out)
+    return RigidStrapSolution(t_eval.copy(), theta, omega, p, p1 * omega, tension, stuck_out, work)
