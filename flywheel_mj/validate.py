@@ -25,6 +25,7 @@ from .effort import ForceVelocity
 from .model import compile_model
 from .params import EVENT_MODES, INPUT_MODES, INTEGRATORS, Device, Simulation
 from .profiles import ConstantPulse, PulseTrain, SinePulse, seed_workout, zero_profile
+from .trajectory import StrapTrajectory
 
 SEED = Device()
 LOSSLESS = Device(damping=0.0, friction=0.0)
@@ -48,8 +49,21 @@ STRAP_ORDER_DT = (1e-3, 5e-4)
 
 STRAP = Device(mode="strap")
 STRAP_PULLS = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))  # 15 N = 1.8 N m / 0.12 m
+#: The textbook yo-yo: the strap reverses at once, its lever arm jumping from +r to −r.
+KINK = STRAP.replace(turnaround="kink")
+#: The anchor's half turn, swung through: one slow pull from home (15 N·sin(πt/16), rising
+#: over the 8 s) with no Coulomb friction swings the wheel back and forth through the
+#: turnaround like a pendulum about the handle's farthest point, the strap taut, clear of
+#: the housing (the first swing comes back to p ≈ 0.1 m), ω passing 0 smoothly: four or
+#: five turnarounds and nothing for RK4 to straddle but the joins (p″ jumps by κ there).
+ANCHOR = STRAP.replace(friction=0.0)
+SWING = PulseTrain(SinePulse(15.0, 16.0), (0.0,))
 #: The stiff strap, critically damped (ζ = 1: c = 2ω_n/(1/m + r²/I) = 280.6 N s/m).
 STIFF = STRAP.replace(strap_stiffness=1e5, strap_length=100.0, strap_damping=280.6)
+#: A stiff strap that winds on itself (1.5 mm on the 0.12 m drum, 20 m: the lever arm is
+#: R_w = 0.155 m at home and falls as the strap unwinds), still critically damped there
+#: (ζ = 1.005 at R_w) against the rigid limit on that drum (`rigid_strap`).
+STIFF_BUILDUP = STIFF.replace(strap_length=20.0, strap_thickness=1.5e-3)
 
 
 @dataclass(frozen=True)
@@ -92,10 +106,21 @@ SCENARIOS = (
              kind="strap"),
     Scenario("strap, slack phases", STRAP.replace(strap_length=100.0), STRAP_PULLS,
              reference="strap event ODE", smooth=False, kind="strap"),
-    Scenario("strap, yo-yo", STRAP, STRAP_PULLS, reference="strap event ODE", smooth=False,
+    Scenario("strap, yo-yo (kink)", KINK, STRAP_PULLS, reference="strap event ODE", smooth=False,
              kind="yo-yo"),
+    Scenario("strap, anchor swing", ANCHOR, SWING, reference="strap ODE", kind="anchor"),
+    Scenario("strap, anchor, build-up", ANCHOR.replace(strap_thickness=1.5e-3), SWING,
+             reference="strap ODE", kind="anchor"),
+    Scenario("strap, anchor, cone", ANCHOR.replace(wound_radius=0.16), SWING,
+             reference="strap ODE", kind="anchor"),
+    # the seed strap workout on the anchor: each rep's rewinding wheel winds the strap
+    # fully, pulls the handle into the housing's stop and is stopped through the strap
+    Scenario("strap, stop", STRAP, STRAP_PULLS, reference="strap event ODE", smooth=False,
+             kind="stop"),
     Scenario("strap, stiff vs rigid", STIFF, PulseTrain(SinePulse(15.0, 2.0), (0.0,)), t_end=2.0,
              reference="rigid ODE", smooth=False, kind="stiff"),
+    Scenario("strap, stiff build-up", STIFF_BUILDUP, PulseTrain(SinePulse(15.0, 2.0), (0.0,)),
+             t_end=2.0, reference="rigid ODE, R(θ)", smooth=False, kind="stiff"),
 )
 
 
@@ -130,21 +155,31 @@ def _solve_reference(scn: Scenario, input_mode: str, dt: float, times_n: int):
     t = np.arange(times_n) * dt
     dev = scn.device
     if scn.kind == "stiff":
-        return solve(rigid_limit(dev), rigid_torque_profile(scn.profile, dev), t, input=input_mode, dt=dt)
+        if dev.strap_thickness == 0.0 and dev.wound_radius is None:
+            return solve(rigid_limit(dev), rigid_torque_profile(scn.profile, dev), t, input=input_mode, dt=dt)
+        from .reference.strap_closed_form import rigid_strap   # the radius changes: R(θ)
+        return rigid_strap(dev, scn.profile, t, input=input_mode, dt=dt)
     if dev.mode == "strap":
         return solve_strap(dev, scn.profile, t, input=input_mode, dt=dt, omega0=scn.omega0)
     return solve(dev, scn.profile, t, input=input_mode, dt=dt, omega0=scn.omega0)
 
 
-def stiff_bound(dev: Device, force: float, duration: float) -> float:
+def stiff_bound(dev: Device, force: float, duration: float, radii: tuple[float, ...] = ()) -> float:
     """max|ω_strap − ω_rigid| (rad/s) for a critically damped stiff strap under one sine
     pull F0·sin(πt/T): with M = I/r², the wheel's speed error e obeys
     (m + M)·ė = −b·e/r² − m·s̈, so |e| ≤ m/(m + M)·TV(ṡ); quasi-statically
     s = T/k ≈ M·F/((m + M)·k), and ṡ goes 0 → +Ṡ → −Ṡ → 0 over the pulse (total variation
-    3Ṡ, Ṡ = M·Ḟmax/((m + M)k), Ḟmax = π·F0/T): |e| ≤ 3·m·M·Ḟmax/((m + M)²·r·k)."""
-    m, r = dev.handle_mass, dev.pulley_radius
-    big = dev.inertia / r**2
-    return 3 * m * big * (math.pi * force / duration) / ((m + big) ** 2 * r * dev.strap_stiffness)
+    3Ṡ, Ṡ = M·Ḟmax/((m + M)k), Ḟmax = π·F0/T): |e| ≤ 3·m·M·Ḟmax/((m + M)²·r·k). On a drum
+    whose lever arm r changes over the run (`radii`: its values, m), the largest of that
+    bound over them (the radius changes slowly against the strap's ringing: r is frozen
+    over the few ms in which s follows F)."""
+    m = dev.handle_mass
+    out = 0.0
+    for r in radii or (dev.pulley_radius,):
+        big = dev.inertia / r**2
+        out = max(out, 3 * m * big * (math.pi * force / duration)
+                  / ((m + big) ** 2 * r * dev.strap_stiffness))
+    return out
 
 
 def ringing_bound(dev: Device, ref, dt: float) -> float:
@@ -160,20 +195,83 @@ def ringing_bound(dev: Device, ref, dt: float) -> float:
     per = (wn * dt) ** 4 / (120.0 * zeta) * dev.pulley_radius / (dev.inertia * wn)
     total = 0.0
     for t, kind in ref.events:
-        if kind == "turnaround":
+        if kind == "turnaround" and dev.turnaround == "kink":     # the anchor's is smooth
             total += per * 2 * dev.strap_damping * dev.pulley_radius * abs(np.interp(t, ref.t, ref.omega))
         elif kind == "taut":
             total += per * dev.strap_damping * abs(np.interp(t, ref.t, ref.stretch_rate))
+        elif kind in ("housing", "housing off"):
+            total += per * stop_jump(dev, ref, t)
     return float(total)
 
 
-def turnaround_bound(dev: Device, ref, dt: float) -> float:
+def stop_jump(dev: Device, ref, t: float) -> float:
+    """The jump (N) of the housing's push on the handle when it starts or ends at x = 0 at
+    time t (s) of the strap reference `ref`: f = d·(−m·b_s·v − F + T) there (0 when the
+    push eases to 0 by itself)."""
+    from .reference.strap import STOP_IMPEDANCE, STOP_TIMECONST
+    b_stop = 2.0 / (STOP_IMPEDANCE * STOP_TIMECONST)
+    v, F, T = (float(np.interp(t, ref.t, q)) for q in (ref.v, ref.force, ref.tension))
+    return STOP_IMPEDANCE * max(0.0, -dev.handle_mass * b_stop * v - F + T)
+
+
+def turnaround_bound(dev: Device, ref, dt: float, one_stage: bool = False) -> float:
     """max|Δω| (rad/s) the yo-yo's kinks allow a fixed step: at each turnaround ṡ jumps by
     2r|ω|, so the damper's tension jumps by 2c·r·|ω|; a step that straddles it applies the
-    wrong tension for up to one step, an angular-impulse error of 2c·r²·|ω|·h on I. The
-    bound adds that over the turnarounds of the run."""
+    wrong tension for up to one step, an angular-impulse error of 2c·r²·|ω|·h on I. Likewise
+    the housing's push, which jumps by `stop_jump` at a contact: up to r·jump·h on I through
+    the strap. The bound adds both over the run. `one_stage` (semi-implicit Euler,
+    implicitfast, discrete): these are first order on the stop's own mode too (rate
+    1/τ_s, critically damped), misrepresenting what it transmits by about (h/τ_s)/2 of its
+    impulse ∫f dt, which reaches the wheel through the strap: r·(h/2τ_s)·∫f dt/I more."""
     omegas = np.interp(np.asarray(ref.turnarounds), ref.t, np.abs(ref.omega))
-    return float(np.sum(2 * dev.strap_damping * dev.pulley_radius**2 * omegas * dt / dev.inertia))
+    total = float(np.sum(2 * dev.strap_damping * dev.pulley_radius**2 * omegas * dt / dev.inertia))
+    for t, kind in getattr(ref, "events", ()):
+        if kind in ("housing", "housing off"):
+            total += dev.pulley_radius * stop_jump(dev, ref, t) * dt / dev.inertia
+    if one_stage and hasattr(ref, "stop_force"):
+        from .reference.strap import STOP_TIMECONST
+        impulse = float(np.trapezoid(ref.stop_force, ref.t))
+        total += dev.pulley_radius * dt / (2.0 * STOP_TIMECONST) * impulse / dev.inertia
+    return total
+
+
+def run_bound(dev: Device, sim: Simulation, ref) -> float | None:
+    """The bound (rad/s) on max|Δω| against the reference that these rows hold a run of
+    this kind to, or None where they check only the order or the balance:
+
+    - rigid, RK4: 1e-9 of max|ω| without Coulomb friction; with it and events located,
+      1e-8 (`checks_for`);
+    - strap, RK4, events located: 1e-8 of max|ω| (the smooth, slack-phase and anchor
+      rows); with the kink's turnarounds, twice `ringing_bound`; with the housing's stop
+      in the run, none (the stop row checks the order);
+    - strap with the kink and a fixed step: `turnaround_bound`.
+
+    The fixed bounds are those of the rows' dt = 1 ms: RK4's error grows as h⁴, so at another
+    dt (rigid) or another ω_n·h (strap: the rows' ω_n·h = 0.32) they grow by that ratio to
+    the fourth power (never shrink: below, round-off sets them).
+    """
+    scale = float(np.max(np.abs(ref.omega))) if np.size(ref.omega) else 0.0
+    if dev.mode == "rigid":
+        scale *= max(1.0, (sim.dt / DT) ** 4)
+    else:
+        from .reference import natural_frequency
+        rows_wh = natural_frequency(STRAP) * DT
+        scale *= max(1.0, (natural_frequency(dev) * sim.dt / rows_wh) ** 4)
+    if dev.mode == "rigid":
+        if sim.integrator != "rk4":
+            return None
+        if dev.friction == 0.0:
+            return 1e-9 * scale
+        return 1e-8 * scale if sim.events == "locate" else None
+    kinds = {kind for _, kind in getattr(ref, "events", ())}
+    if sim.events != "locate":
+        return (turnaround_bound(dev, ref, sim.dt, one_stage=sim.integrator != "rk4")
+                if dev.turnaround == "kink" and kinds else None)
+    if sim.integrator != "rk4" or kinds & {"housing", "housing off"}:
+        return None
+    if dev.turnaround == "kink" and "turnaround" in kinds:
+        return 2.0 * ringing_bound(dev, ref, sim.dt)
+    return 1e-8 * scale
 
 
 def independent_balance(traj) -> tuple[float, float]:
@@ -244,6 +342,7 @@ class Row:
     bound: float = float("nan")  #: rad/s, the derived error bound of yo-yo and stiff rows
     balance_laws: float = 0.0       #: J, |W − ΔK − D| with D law by law (`independent_balance`)
     balance_laws_bound: float = 1.0  #: J, its derived bound
+    stop_depth: float = 0.0   #: max(−x) over twice the stop's give at the largest push (strap)
     checks: list[Check] = field(default_factory=list)
 
     @property
@@ -360,6 +459,27 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
             out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-7,
                              "the tension's slope jumps at every slack ↔ taut switch, which "
                              "a fixed step straddles: RK4 drops to second order there; measured 3e-9"))
+    elif scn.kind == "anchor":
+        if rk4 and located:
+            out.append(Check("max rel ω error", row.max_rel_omega, 0.0, 1e-8,
+                             "the anchor's half turn has no kink (p, p′ continuous, p″ jumps by κ "
+                             "only at the joins, which are located), the strap stays taut and clear "
+                             "of the housing: RK4 on the strap's ringing as in the smooth rows, "
+                             "measured 7.8e-9 to 8.4e-9"))
+            if row.order is not None:
+                out.append(Check("observed order", row.order, 3.7, 4.3,
+                                 "through four or more turnarounds of the anchor: RK4's own order"))
+    elif scn.kind == "stop" and located:
+        if rk4 and row.order is not None:
+            out.append(Check("observed order", row.order, 3.7, 4.3,
+                             "with every contact, snap and stop located, RK4's own fourth order "
+                             "(the size of the error is reported against `ringing_bound`: "
+                             "measured 1.1-1.3 × twice that estimate, which counts the kinks' jumps "
+                             "but not the slope jumps of the snaps after the stop's bounce)"))
+        out.append(Check("handle past the housing / the stop's give", row.stop_depth, 0.0, 1.0,
+                         "MuJoCo's soft limit lets the handle into the housing only by its give, "
+                         "f/(m·k_s) at the largest push f of the reference (twice that allowed: "
+                         "the push and the depth need not peak together)"))
     elif scn.kind == "yo-yo" and located:
         if rk4:
             out.append(Check("max |Δω| / (2 × ringing estimate)", row.max_abs_omega / (2 * row.bound),
@@ -375,7 +495,8 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
         out.append(Check("max |Δω| / turnaround bound", row.max_abs_omega / row.bound, 0.0, 1.0,
                          "each turnaround makes the damper's tension jump by 2c·r·|ω|, which a "
                          "fixed step cannot place: up to 2c·r²·|ω|·h/I of ω per turnaround, "
-                         "first order with a coefficient set by where the kink falls in the step"))
+                         "first order with a coefficient set by where the kink falls in the step; the housing's "
+                         "push jumps too, and a one-stage integrator misses (h/2τ_s) of the stop's impulse"))
     elif scn.kind == "stiff" and rk4:
         out.append(Check("max |ω − ω_rigid| / compliance bound", row.max_abs_omega / row.bound, 0.0, 1.0,
                          "a critically damped strap of k = 1e5 N/m lags the rigid device "
@@ -404,12 +525,22 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
               n_stops=int(np.count_nonzero(~stuck[:-1] & stuck[1:])),
               omega_scale=float(np.max(np.abs(agree.reference.omega))),
               balance_laws=laws, balance_laws_bound=laws_bound)
-    if scn.kind == "yo-yo":
-        row.bound = (ringing_bound if events == "locate" else turnaround_bound)(
-            scn.device, agree.reference, DT)
+    if scn.kind == "yo-yo" and events == "locate":
+        row.bound = ringing_bound(scn.device, agree.reference, DT)
+    elif scn.kind == "yo-yo":
+        row.bound = turnaround_bound(scn.device, agree.reference, DT, one_stage=integrator != "rk4")
+    elif scn.kind == "stop":
+        from .reference.strap import STOP_IMPEDANCE, STOP_TIMECONST
+        ref = agree.reference
+        row.bound = ringing_bound(scn.device, ref, DT)
+        give = float(np.max(ref.stop_force)) * STOP_IMPEDANCE * STOP_TIMECONST**2 / scn.device.handle_mass
+        row.stop_depth = float(max(0.0, -np.min(cast(StrapTrajectory, traj).x))) / (2.0 * give)
     elif scn.kind == "stiff":
         pulse = cast(PulseTrain, scn.profile).pulse   # the stiff scenario: open-loop pulses
-        row.bound = stiff_bound(scn.device, pulse.amplitude, pulse.duration)
+        ref = agree.reference
+        arms = np.abs(ref.v[ref.omega != 0] / ref.omega[ref.omega != 0]) if hasattr(ref, "v") else ()
+        radii = (float(np.min(arms)), float(np.max(arms))) if len(arms) else ()
+        row.bound = stiff_bound(scn.device, pulse.amplitude, pulse.duration, radii)
     row.checks = checks_for(scn, row)
     return row
 

@@ -15,10 +15,15 @@
     the seed workout, the stick-slip workout and the seed strap workout, side by side in
     one process (goal: <= 1.2x);
 (f) the reference ODE alone: the seed workout by each method of `reference.solve`, and the
-    seed strap workout by `reference.solve_strap` (these were once timed assertions in
-    the tests; speed is reported here instead).
+    seed strap workout by `reference.solve_strap`, fast (matrix exponentials on the linear
+    pieces) and plain (DOP853 throughout) (these were once timed assertions in the tests;
+    speed is reported here instead);
+(g) the strap workout's cost, side by side in one process, for each input mode: the strap
+    `simulate` against the rigid one (goal <= 1.2x), events = locate against off on the
+    strap (goal <= 1.2x), and the strap `simulate` with its ODE agreement against the
+    MuJoCo run alone (goal <= 2x).
 
-Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e,f]
+Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e,f,g]
 """
 
 from __future__ import annotations
@@ -144,7 +149,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=7)
     parser.add_argument("--baseline", default=CALLBACK_BASELINE,
                         help=f"git revision of the callback version for (d) (default {CALLBACK_BASELINE})")
-    parser.add_argument("--only", default="a,b,c,d,e,f", help="sections to run (default a,b,c,d,e,f)")
+    parser.add_argument("--only", default="a,b,c,d,e,f,g", help="sections to run (default a,b,c,d,e,f,g)")
     args = parser.parse_args()
     sections = set(args.only.split(","))
     device, profile = Device(), seed_workout()
@@ -157,6 +162,29 @@ def main() -> None:
         bench_events(args.repeat)
     if "f" in sections:
         bench_reference(args.repeat)
+    if "g" in sections:
+        bench_strap_cost(args.repeat)
+
+
+def bench_strap_cost(repeat: int) -> None:
+    from flywheel_mj.agreement import agreement
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    print(f"(g) the strap workout's cost, best of {repeat}, in-process, side by side")
+    strap_dev, pulls = Device(mode="strap"), PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+    rigid_dev, workout = Device(), seed_workout()
+    strap_model, rigid_model = compile_model(strap_dev), compile_model(rigid_dev)
+    for mode in INPUT_MODES:
+        sim = Simulation(input=mode)
+        rigid = best_of(lambda sim=sim: simulate(rigid_dev, workout, sim, model=rigid_model), repeat)
+        alone = best_of(lambda sim=sim: simulate(strap_dev, pulls, sim, model=strap_model), repeat)
+        off = best_of(lambda sim=sim: simulate(strap_dev, pulls, sim.replace(events="off"),
+                                               model=strap_model), repeat)
+        traj = simulate(strap_dev, pulls, sim, model=strap_model)
+        ref = best_of(lambda traj=traj: agreement(traj, pulls), max(1, repeat // 2))
+        print(f"    {mode:<10}: rigid {rigid * 1e3:7.1f} ms, strap {alone * 1e3:7.1f} ms "
+              f"(strap/rigid {alone / rigid:.2f}, goal <= 1.2); strap events off {off * 1e3:7.1f} ms "
+              f"(locate/off {alone / off:.2f}, goal <= 1.2); its ODE agreement {ref * 1e3:7.1f} ms "
+              f"(strap + agreement / strap {(alone + ref) / alone:.2f}, goal <= 2)")
 
 
 def bench_reference(repeat: int) -> None:
@@ -169,8 +197,12 @@ def bench_reference(repeat: int) -> None:
         s = best_of(lambda m=method: solve(Device(), seed_workout(), t, method=m), repeat)
         print(f"    solve, seed workout, method {method:<11}: {s * 1e3:7.1f} ms")
     pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
-    s = best_of(lambda: solve_strap(Device(mode="strap"), pulls, t), max(1, repeat // 2))
-    print(f"    solve_strap, seed strap workout    : {s * 1e3:7.1f} ms")
+    for mode in INPUT_MODES:
+        for fast in (True, False):
+            s = best_of(lambda m=mode, f=fast: solve_strap(Device(mode="strap"), pulls, t, input=m,
+                                                            dt=1e-3, fast=f), max(1, repeat // 2))
+            print(f"    solve_strap, seed strap workout, {mode:<10} {'fast' if fast else 'plain'}: "
+                  f"{s * 1e3:7.1f} ms")
 
 
 def bench_events(repeat: int) -> None:

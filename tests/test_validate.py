@@ -88,13 +88,37 @@ def test_strap_rows(report):
     assert linear.max_rel_omega <= 1e-8 and linear.order == pytest.approx(4.0, abs=0.3)
     for slack in rows(report, "strap, slack phases", "rk4"):  # switches located
         assert slack.max_rel_omega <= 1e-8 and slack.order == pytest.approx(4.0, abs=0.3)
-    for row in rows(report, "strap, yo-yo", "rk4"):  # kinks located: RK4's error on the ringing
+    kink = "strap, yo-yo (kink)"
+    assert validate.KINK.turnaround == "kink"
+    for row in rows(report, kink, "rk4"):  # kinks located: RK4's error on the ringing
         assert 0 < row.max_abs_omega <= 2 * row.bound and row.order == pytest.approx(4.0, abs=0.3)
-    for row in rows(report, "strap, yo-yo", events="off"):
+    for row in rows(report, kink, events="off"):
         assert 0 < row.max_abs_omega <= row.bound  # the turnaround's kink, per step
     for row in rows(report, "strap, stiff vs rigid", "rk4"):
         assert row.max_abs_omega <= row.bound == pytest.approx(validate.stiff_bound(
             validate.STIFF, 15.0, 2.0))
+    for row in rows(report, "strap, stiff build-up", "rk4"):   # against rigid_strap, R(θ)
+        assert row.reference == "rigid ODE, R(θ)" and 0 < row.max_abs_omega <= row.bound
+
+
+def test_anchor_rows(report):
+    """The anchor's half turn through four or more turnarounds, on a plain drum, a strap
+    that builds up and a cone: RK4 within 1e-8 relative, fourth order (issue: 1e-8, 4 ± 0.3)."""
+    for scenario in ("strap, anchor swing", "strap, anchor, build-up", "strap, anchor, cone"):
+        for row in rows(report, scenario, "rk4"):
+            assert row.max_rel_omega <= 1e-8 and row.order == pytest.approx(4.0, abs=0.3), scenario
+    from flywheel_mj.reference import solve_strap
+    import numpy as np
+    sol = solve_strap(validate.ANCHOR, validate.SWING, np.arange(8001) * 1e-3)
+    assert sol.turnarounds.size >= 4 and not sol.stop_force.any() and sol.x.min() >= 0.0
+
+
+def test_stop_row(report):
+    """The seed strap workout on the anchor: the wheel is stopped through the wound strap,
+    the handle held by the stop within its give; RK4 fourth order with the contacts located."""
+    for row in rows(report, "strap, stop", "rk4"):
+        assert row.order == pytest.approx(4.0, abs=0.3) and 0.0 < row.stop_depth <= 1.0
+        assert row.bound > 0.0
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])

@@ -300,51 +300,52 @@ def _event_set(P, ph, y0, force_at):
     g_scale = P.seen["g"] = max(P.seen["g"], k * (x + p0) + c * (v + p10 * w))
     items: list[tuple[Callable, str, int]] = []
     hy = _HYSTERESIS
-
-    def geo(Y):
-        return seg.payout(Y[2])
-
-    def g_of(Y):
-        p, p1, _ = geo(Y)
-        return k * (Y[0] - p) + c * (Y[1] - p1 * Y[3]), p1
-
+    # each surface as f(Y, F, g, p′): the state columns Y, the input F(t), k s + c ṡ and
+    # the lever arm at Y, the last three computed once per call
     if not ph.stuck:
         if math.isfinite(seg.lo):
             kind = P.segs[ph.seg - 1].kind_hi
-            items.append((lambda Y, t, lo=seg.lo: Y[2] - lo + hy * (abs(lo) + th), kind, -1))
+            items.append((lambda Y, F, g, p1, lo=seg.lo: Y[2] - lo + hy * (abs(lo) + th), kind, -1))
         if math.isfinite(seg.hi):
-            items.append((lambda Y, t, hi=seg.hi: hi - Y[2] + hy * (abs(hi) + th), seg.kind_hi, 1))
+            items.append((lambda Y, F, g, p1, hi=seg.hi: hi - Y[2] + hy * (abs(hi) + th), seg.kind_hi, 1))
     if tc > 0.0:
         if ph.stuck and taut:                            # |p′ T| = τ_c
             for sign in (1.0, -1.0):
-                items.append((lambda Y, t, sign=sign: tc - sign * g_of(Y)[0] * g_of(Y)[1]
+                items.append((lambda Y, F, g, p1, sign=sign: tc - sign * g * p1
                               + hy * (p10 * g_scale + tc), "release", 0))
         elif not ph.stuck:
-            items.append((lambda Y, t: ph.sf * Y[3] + hy * w, "stop", 0))
+            items.append((lambda Y, F, g, p1: ph.sf * Y[3] + hy * w, "stop", 0))
     if P.switching:
         side = 1.0 if ph.taut else -1.0
-        items.append((lambda Y, t: side * g_of(Y)[0] + hy * g_scale, "slack" if ph.taut else "taut", 0))
+        items.append((lambda Y, F, g, p1: side * g + hy * g_scale, "slack" if ph.taut else "taut", 0))
     # the stop: on while x < 0 and a_ref − a_unc > 0
     m_scale = P.seen["m"] = max(P.seen["m"], P.bs * v + P.ks * x + (abs(force_at(0.0)) + g_scale) / P.m)
+    bs, ks, inv_m = P.bs, P.ks, 1.0 / P.m
 
-    def margin(Y, t):
-        T = g_of(Y)[0] if taut else 0.0
-        return P.stop_accel(Y[0], Y[1]) - (force_at(t) - T) / P.m
+    def margin(Y, F, g):
+        return -bs * Y[1] - ks * Y[0] - (F - (g if taut else 0.0)) * inv_m
 
     # contact: x falls to 0; push: a_ref − a_unc rises through 0 at x < 0; lift: x rises
     # to 0 (the stop on); ease: a_ref − a_unc falls to 0 (on); rise: x rises to 0 (off)
     if ph.stop:
-        items.append((lambda Y, t: _X_TIE - Y[0], "lift", 0))
-        items.append((lambda Y, t: margin(Y, t) + hy * m_scale, "ease", 0))
+        items.append((lambda Y, F, g, p1: _X_TIE - Y[0], "lift", 0))
+        items.append((lambda Y, F, g, p1: margin(Y, F, g) + hy * m_scale, "ease", 0))
     elif y0[0] < -_X_TIE or (y0[0] <= _X_TIE and y0[1] < 0.0):
-        items.append((lambda Y, t: -margin(Y, t) + hy * m_scale, "push", 0))
-        items.append((lambda Y, t: _X_TIE - Y[0], "rise", 0))
+        items.append((lambda Y, F, g, p1: -margin(Y, F, g) + hy * m_scale, "push", 0))
+        items.append((lambda Y, F, g, p1: _X_TIE - Y[0], "rise", 0))
     else:
-        items.append((lambda Y, t: Y[0] + _X_TIE, "contact", 0))
+        items.append((lambda Y, F, g, p1: Y[0] + _X_TIE, "contact", 0))
     fns = [f for f, _, _ in items]
+    n_ev = len(fns)
 
     def fn(Y, t):
-        return np.array([np.broadcast_to(f(Y, t), np.shape(t)) for f in fns])
+        p, p1, _ = seg.payout(Y[2])
+        g = k * (Y[0] - p) + c * (Y[1] - p1 * Y[3])
+        F = force_at(t)
+        out = np.empty((n_ev, Y.shape[1]))
+        for i, f in enumerate(fns):
+            out[i] = f(Y, F, g, p1)
+        return out
 
     return fn, [(kd, mv) for _, kd, mv in items]
 
