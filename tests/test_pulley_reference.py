@@ -150,8 +150,13 @@ def test_the_wheel_is_stopped_through_the_fully_wound_strap():
     reverse = [te for te, k in sol.events if k == "reverse"]
     assert len(reverse) == 1 and on < reverse[0] < off
     assert sol.theta.max() > g.span                 # stretched past the full wind
+    # the push is MuJoCo's law (test above) wherever the handle is in: d·(m·a_ref − F + T)
+    k_s, b_s = 1.0 / (STOP_IMPEDANCE * STOP_TIMECONST**2), 2.0 / (STOP_IMPEDANCE * STOP_TIMECONST)
+    law = STOP_IMPEDANCE * (dev.handle_mass * (-b_s * sol.v - k_s * sol.x) - sol.force + sol.tension)
+    inside = sol.stop_force > 0.0
+    assert inside.sum() > 100 and np.all(sol.x[inside] < 1e-12)
+    np.testing.assert_allclose(sol.stop_force[inside], law[inside], rtol=1e-12, atol=1e-9)
     # the stop holds the handle to within its give: |x| ≲ f/(m k_s) at the largest push
-    k_s = 1.0 / (STOP_IMPEDANCE * STOP_TIMECONST**2)
     assert sol.x.min() > -2.0 * sol.stop_force.max() / (dev.handle_mass * k_s)
     assert sol.theta.max() < g.span + 0.5
     # W_stop on its own: ∫ −f_stop·v dt by the trapezoid rule on 20000 samples from the
