@@ -13,7 +13,8 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "Agreement": "agreement", "agreement": "agreement",
     "FlywheelError": "errors", "ParameterError": "errors", "SimulationDiverged": "errors",
-    "RenderUnavailable": "errors", "simulate": "driver",
+    "RenderUnavailable": "errors", "PluginUnavailable": "errors", "VideoError": "errors",
+    "ReferenceFailed": "errors", "simulate": "driver",
     "rep_metrics": "metrics", "session_metrics": "metrics",
     "build_spec": "model", "compile_model": "model", "scene_path": "model",
     "Device": "params", "Simulation": "params",

@@ -103,6 +103,25 @@ def write_json(path: Path, payload: dict) -> None:
     path.write_text(json.dumps(clean, indent=2, allow_nan=False) + "\n")
 
 
+def check_writable_dir(out_dir: str | Path, option: str = "--out") -> Path:
+    """The folder a run will fill at its end, checked before the run starts: it, or the
+    nearest folder above it that exists (`staged_outputs` creates the rest), takes a new
+    entry. Probed by creating and removing one (file modes alone do not tell: root writes
+    in a read-only folder, nobody in a read-only file system); nothing is left behind.
+    Raises ParameterError with the message `staged_outputs` would give."""
+    out = Path(out_dir)
+    there = out
+    while not there.exists() and there != there.parent:
+        there = there.parent
+    if there.exists() and not there.is_dir():
+        raise ParameterError(f"{option}: cannot write to {out} ({there} is not a folder)")
+    try:
+        Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-", dir=there)).rmdir()
+    except OSError as err:
+        raise ParameterError(f"{option}: cannot write to {out} ({err.strerror or err})") from None
+    return out
+
+
 def check_writable_file(path: str | Path, option: str) -> Path:
     """A file the run will write at its end, checked before the run starts: its folder
     exists and is writable, and it is not itself a folder. Raises ParameterError."""

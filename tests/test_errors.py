@@ -53,3 +53,13 @@ def test_the_one_number_validator():
     with pytest.raises(flywheel_mj.ParameterError, match="pulley_mass must be finite and in"):
         from flywheel_mj.design.mjcf import check_mass
         check_mass(-1.0)
+
+
+def test_every_error_class_the_readme_names_imports_from_the_package():
+    """The seven classes a caller catches, importable from `flywheel_mj` itself (and the
+    same classes as `flywheel_mj.errors`')."""
+    names = ("FlywheelError", "ParameterError", "SimulationDiverged", "RenderUnavailable",
+             "PluginUnavailable", "VideoError", "ReferenceFailed")
+    for name in names:
+        assert getattr(flywheel_mj, name) is getattr(errors, name), name
+        assert name in flywheel_mj.__all__

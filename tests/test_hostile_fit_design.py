@@ -268,3 +268,24 @@ def test_profile_csv_without_time_column_is_refused(cwd, capsys):
 
 def test_profile_error_lists_csv(cwd, capsys):
     _refused(capsys, cwd, ["simulate", "--set", "profile=bogus"], "csv")
+
+
+# --- fit: what a refusal quotes of the file ------------------------------------------------
+
+def test_fit_of_a_file_whose_first_line_is_megabytes_of_garbage_quotes_a_little(cwd, capsys):
+    """A 2 MB first line (cells below the CSV reader's field limit, so the header parser
+    sees them): the refusal is one line that quotes at most `QUOTE_CHARS` of any cell and
+    says how long it was, not the line."""
+    from flywheel_mj.fit.data import QUOTE_CHARS
+    rng = np.random.default_rng(3)
+    letters = np.frombuffer(b"abcdefghijklmnopqrstuvwxyz ;:!?", dtype=np.uint8)
+    cells = [rng.choice(letters, 100_000).tobytes().decode() for _ in range(20)]
+    header = "t,omega [" + cells[0] + "]," + ",".join(cells[1:])
+    (cwd / "garbage.csv").write_text(header + "\n0,1\n1,2\n")
+    assert len(header) > 2_000_000
+    line = _refused(capsys, cwd, ["fit", "garbage.csv"], "not understood")
+    assert "(100000 characters)" in line and len(line) < 6 * QUOTE_CHARS + 200, len(line)
+    # a data cell of garbage: the same cap
+    (cwd / "cell.csv").write_text("t,omega\n0," + cells[1] + "\n")
+    line = _refused(capsys, cwd, ["fit", "cell.csv"], "not a number")
+    assert "(100000 characters)" in line and len(line) < 4 * QUOTE_CHARS + 200, len(line)

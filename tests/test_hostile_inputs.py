@@ -238,3 +238,55 @@ def test_sigterm_and_sighup_leave_nothing_behind(tmp_path):
         assert proc.returncode == 128 + sig, err
         assert err.strip().splitlines()[-1] == f"flywheel-mj: stopped by {signal.Signals(sig).name}"
         assert sorted(p.name for p in out.iterdir()) == [], list(out.iterdir())
+
+
+def _strap_rows(warnings):
+    from flywheel_mj.studies.strap import StrapRow
+    return [StrapRow(stiffness=10.0 ** (3 + i), damping=50.0, natural_frequency=1.0, damping_ratio=0.1,
+                     damped_frequency=1.0, measured_frequency=1.0, peak_tension=1.0,
+                     strap_dissipated=0.1, wheel_energy=1.0, peak_omega=1.0, rigid_difference=1e-3,
+                     concentric_power=1.0, eccentric_power=1.0, dt=1e-3, converged=not note.startswith("not"),
+                     warning=note) for i, note in enumerate(warnings)]
+
+
+def test_study_strap_refuses_a_read_only_out_before_computing(tmp_path, monkeypatch, capsys):
+    """The folder is probed before the study: nothing is computed, one line, exit 2, nothing
+    left in it. (Root writes in a chmod-ed folder, so there the probe's mkdtemp is refused as
+    a read-only file system would.)"""
+    import tempfile
+
+    from flywheel_mj import cli
+    from flywheel_mj.studies import strap
+    calls = []
+    monkeypatch.setattr(strap, "run_strap_study", lambda *a, **k: calls.append(a) or _strap_rows([""]))
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    if os.geteuid() != 0:
+        locked.chmod(0o500)
+    else:
+        def refuse(*args, **kwargs):
+            raise PermissionError(13, "Permission denied")
+        monkeypatch.setattr(tempfile, "mkdtemp", refuse)
+    try:
+        code = cli.main(["study", "strap", "--stiffness", "1e3:1e4:2", "--out", str(locked / "study")])
+    finally:
+        locked.chmod(0o700)
+    err = capsys.readouterr().err
+    assert code == 2 and calls == []
+    assert err.splitlines() == [f"flywheel-mj: error: --out: cannot write to {locked / 'study'} "
+                                "(Permission denied)"], err
+    assert list(locked.iterdir()) == []
+
+
+def test_study_strap_stiffness_warnings_carry_the_prefix(tmp_path, monkeypatch, capsys):
+    """Both notes a too-stiff strap gets (dt had to shrink; never converged) are warnings of
+    the command: one stderr line each, `flywheel-mj: warning: ` first, the strap named."""
+    from flywheel_mj import cli
+    from flywheel_mj.studies import strap
+    notes = ["too stiff for dt = 0.001 s with rk4 (diverges at dt = 0.001 s); dt = 0.0005 s converges",
+             "too stiff for dt = 0.001 s with rk4: not converged down to dt = 1.5e-05 s (x)", ""]
+    monkeypatch.setattr(strap, "run_strap_study", lambda *a, **k: _strap_rows(notes))
+    assert cli.main(["study", "strap", "--stiffness", "1e3:1e5:3", "--out", str(tmp_path / "s")]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"flywheel-mj: warning: k = {k:g} N/m, c = 50 N s/m: {note}"
+                   for k, note in zip((1e3, 1e4), notes[:2])], err

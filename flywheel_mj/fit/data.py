@@ -104,6 +104,18 @@ class Trace:
         return which
 
 
+#: Characters of a file's text that a message quotes at most (a header cell, a unit, a cell).
+QUOTE_CHARS = 40
+
+
+def quoted(text: str, limit: int = QUOTE_CHARS) -> str:
+    """`text` as a message quotes it: repr() of at most `limit` characters, and how long it
+    is when it was cut, so that a line of garbage does not become the message."""
+    if len(text) <= limit:
+        return repr(text)
+    return f"{text[:limit]!r}… ({len(text)} characters)"
+
+
 def unit_factor(role: str, header: str, unit: str | None) -> float:
     if unit is None or unit == "":
         return 1.0
@@ -111,7 +123,7 @@ def unit_factor(role: str, header: str, unit: str | None) -> float:
     table = UNITS[role]
     if key not in table:
         shown = {"tau": "N m", "force": "N, kN", "tension": "N, kN"}.get(role, ", ".join(table))
-        raise ParameterError(f"column {header!r}: unit {unit!r} not understood (accepted for {role}: {shown})")
+        raise ParameterError(f"column {quoted(header)}: unit {quoted(unit)} not understood (accepted for {role}: {shown})")
     return table[key]
 
 
@@ -172,8 +184,8 @@ def read_trace(path: str | Path, *, strap: bool = False) -> Trace:
                     try:
                         cols[role].append(float(cell) * factor)
                     except ValueError:
-                        raise ParameterError(f"trace {path}: column {name!r}, data row {k + 1}: "
-                                             f"not a number ({cell!r})") from None
+                        raise ParameterError(f"trace {path}: column {quoted(name)}, data row {k + 1}: "
+                                             f"not a number ({quoted(cell)})") from None
     except FileNotFoundError:
         raise ParameterError(f"trace: file not found: {path}") from None
     except (OSError, UnicodeDecodeError, csv.Error) as err:

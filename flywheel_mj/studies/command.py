@@ -69,7 +69,8 @@ def run_strap(args) -> int:
     import numpy as np
 
     from ..config import load_config
-    from ..outputs import staged_outputs
+    from ..errors import warn
+    from ..outputs import check_writable_dir, staged_outputs
     from .ranges import parse_range
     from .strap import run_strap_study
 
@@ -79,18 +80,18 @@ def run_strap(args) -> int:
     stiffness = parse_range("stiffness", args.stiffness, log=True, positive=True)
     damping = (np.array([config.device.strap_damping]) if args.damping is None
                else parse_range("damping", args.damping))
+    out = check_writable_dir(args.out)  # before the minutes of the study
     t0 = time.perf_counter()
     rows = run_strap_study(config.device, config.profile, config.sim, stiffness, damping,
                            workers=args.workers, progress=_progress_bar(len(stiffness) * len(damping)))
     elapsed = time.perf_counter() - t0
-    out = Path(args.out)
     with staged_outputs(out) as stage:
         _write_csv(rows, stage / "strap_study.csv")
         strap_figure(rows, stage / "strap_study.png")
     print(table(rows))
     for r in rows:
         if r.warning:
-            print(f"warning: k = {r.stiffness:g} N/m, c = {r.damping:g} N s/m: {r.warning}", file=sys.stderr)
+            warn(f"k = {r.stiffness:g} N/m, c = {r.damping:g} N s/m: {r.warning}")
     print(f"{len(rows)} straps in {elapsed:.1f} s; wrote {out}/strap_study.csv, strap_study.png")
     return 0
 
