@@ -3,7 +3,9 @@
 The plugins (plugin/*.c) are compiled against the C headers that the `mujoco-core` wheel
 ships (mujoco/include) and linked against its libmujoco, the exact version that
 pyproject.toml pins for building and running: a plugin shares the engine's ABI.
-Everything else about the package is declared in pyproject.toml.
+The packages are found here, not listed: every package under flywheel_mj/, and the MJCF
+folder models/ as flywheel_mj.models (its mapping is in pyproject.toml, where everything
+else about the package is declared).
 """
 
 import importlib.util
@@ -11,7 +13,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from setuptools import Extension, setup
+from setuptools import Extension, find_packages, setup
 from setuptools.command.build_ext import build_ext
 
 
@@ -41,6 +43,7 @@ class BuildPlugin(build_ext):
 
 
 setup(
+    packages=find_packages(include=["flywheel_mj", "flywheel_mj.*"]) + ["flywheel_mj.models"],
     ext_modules=[Extension(
         "flywheel_mj._plugin",
         sources=["plugin/strap.c", "plugin/input.c", "plugin/register.c"],
