@@ -26,7 +26,10 @@ def test_demo_writes_the_seed_workout(demo_run):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["parameters"]["device"]["inertia"] == 0.18
     assert len(summary["session"]["reps"]) == 3
-    assert summary["agreement_with_ode"]["max_rel_omega"] < 1e-5
+    # RK4 with the stage-time input and the breakaway located: its truncation error at
+    # h = 1 ms on the seed's smooth pulses is below round-off (measured 2.2e-15), so the
+    # bound is the round-off of 8000 steps, a few ulps of ω each: 8000·4·1.1e-16 ≈ 4e-12
+    assert summary["agreement_with_ode"]["max_rel_omega"] < 1e-11
     assert summary["video_check"]["passed"] and summary["video_check"]["max_error_deg"] <= 2.0
     assert "rep" in printed and "agreement with the ODE" in printed and "video check PASS" in printed
 

@@ -68,7 +68,12 @@ def test_csv_profile(tmp_path):
     assert prof.windows() == ((0.0, 2.0),)
     cfg = load_config(None, ["profile=csv", f'profile_file="{path}"'])
     traj = simulate(cfg.device, cfg.profile, cfg.sim)
-    assert traj.omega.max() > 0
+    # the ramps are linear between breakpoints on the time grid, which RK4's quadratic stage
+    # input follows exactly: what remains is the DOP853 reference's own error (rtol = atol =
+    # 1e-12; measured 2e-13 of max ω); 100× its tolerance allows its build-up over the run
+    ref = solve(cfg.device, cfg.profile, traj.t)
+    assert np.max(np.abs(traj.omega - ref.omega)) <= 1e-10 * np.max(ref.omega)
+    assert np.max(ref.omega) > 9.0  # 2 N s of impulse (less friction) on I = 0.18 kg m²
 
 
 @pytest.mark.parametrize("text,needle", [
@@ -91,7 +96,10 @@ def test_force_velocity_is_closed_loop_and_matches_the_ode():
     cfg = load_config(None, ["drive=force_velocity", "omega_max=20"])
     traj = simulate(cfg.device, cfg.profile, cfg.sim)
     ref = solve(cfg.device, cfg.profile, traj.t)
-    assert np.max(np.abs(traj.omega - ref.omega)) / np.max(ref.omega) < 1e-5
+    # the gap is the DOP853 reference's (rtol = atol = 1e-12): measured 2.3e-12 of max ω at
+    # dt = 1, 2 and 4 ms alike (RK4's own error would grow 16× per doubling); 100× its
+    # tolerance allows its build-up over the run
+    assert np.max(np.abs(traj.omega - ref.omega)) / np.max(ref.omega) < 1e-10
     open_loop = simulate(cfg.device, seed_workout(), cfg.sim)
     assert traj.omega.max() < open_loop.omega.max()  # a slower user, as the relation says
     np.testing.assert_allclose(traj.tau_user, drive.torque_at(traj.t, traj.omega))

@@ -4,6 +4,7 @@ JSON, the run's own files listed, bars only on a terminal, and the divergence me
 
 import json
 import math
+import sys
 
 import pytest
 
@@ -89,9 +90,28 @@ def test_progress_bars_only_on_a_terminal(monkeypatch):
     monkeypatch.setattr(progress, "on_terminal", lambda: False)
     assert progress.bar(10, "step") is None
     monkeypatch.setattr(progress, "on_terminal", lambda: True)
+    import tqdm
+
+    class Recorded:
+        def __init__(self, total, **kwargs):
+            self.total, self.n, self.closed, self.kwargs = total, 0, False, kwargs
+            bars.append(self)
+
+        def update(self, n):
+            self.n += n
+
+        def close(self):
+            self.closed = True
+    bars: list = []
+    monkeypatch.setattr(tqdm, "tqdm", Recorded)
     update = progress.bar(10, "step")
-    assert callable(update)
-    update(10, 10)  # closes it
+    (shown,) = bars
+    assert shown.total == 10 and shown.kwargs["unit"] == "step" and shown.kwargs["file"] is sys.stderr
+    update(4, 10)
+    update(7, 10)
+    assert shown.n == 7 and not shown.closed  # the bar advances by what was done since
+    update(10, 10)
+    assert shown.n == 10 and shown.closed
 
 
 def test_a_divergence_names_the_first_bad_step_and_the_stiffest_mode(tmp_path, capsys, monkeypatch):
