@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import ParameterError, check_number
+from .params import ParameterError, check_integer, check_number
 from .profiles import PulseTrain, SinePulse
 
 
@@ -136,9 +136,6 @@ class WithBraking:
         """Each rep spans its pull and its braking phase."""
         return tuple((s, e + self.duration) for s, e in self.base.windows())
 
-    def braking_windows(self):
-        return self.brakes.windows()
-
 
 @dataclass(frozen=True)
 class Noisy:
@@ -160,8 +157,7 @@ class Noisy:
         object.__setattr__(self, "low", check_number("noise_lf_std", self.low, 0.0, 1e4))
         object.__setattr__(self, "bandwidth", check_number("noise_bandwidth", self.bandwidth, 0.0, 1e3, low_open=True))
         object.__setattr__(self, "rate", check_number("noise_rate", self.rate, 0.0, 1e5, low_open=True))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
-            raise ParameterError(f"noise_seed must be an integer ≥ 0 (got {self.seed!r})")
+        check_integer("noise_seed", self.seed, 0)
 
     def draws(self, t_end: float):
         """White samples on the grid k/rate up to t_end, and the cosines' frequencies and
@@ -295,6 +291,15 @@ def _profile_column(names, accepted, path, what: str) -> int:
     return hits[0]
 
 
+def force_velocity(u, omega, omega_max) -> np.ndarray:
+    """The force-velocity law (in Python; the `flywheel.input` plugin evaluates it in the
+    engine): τ = u·max(0, 1 − ω/ω_max) while pulling (u > 0), u itself while braking; u in
+    N m, ω and ω_max in rad/s, broadcast (ω_max per user in the vectorized population)."""
+    u = np.asarray(u, dtype=float)
+    factor = np.maximum(0.0, 1.0 - np.asarray(omega, dtype=float) / omega_max)
+    return np.where(u > 0.0, u * factor, u)
+
+
 @dataclass(frozen=True)
 class ForceVelocity:
     """A user whose torque falls with the wheel's speed (Hill's linear force-velocity
@@ -311,17 +316,7 @@ class ForceVelocity:
 
     def torque_at(self, t, omega) -> np.ndarray:
         """τ_user (N m) at times t (s) and wheel speeds omega (rad/s), broadcast."""
-        u = np.asarray(self.base(t), dtype=float)
-        factor = np.maximum(0.0, 1.0 - np.asarray(omega, dtype=float) / self.omega_max)
-        return np.where(u > 0.0, u * factor, u)
-
-    def torque_from(self, u: float, omega: float) -> float:
-        """The same law on scalars, from the open-loop value u = base(t): for the
-        simulator's per-stage callback (pure Python, no array overhead)."""
-        if u <= 0.0:
-            return u
-        factor = 1.0 - omega / self.omega_max
-        return u * factor if factor > 0.0 else 0.0
+        return force_velocity(self.base(t), omega, self.omega_max)
 
     def breakpoints(self):
         return _delegate_breakpoints(self.base)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+import numbers
 from typing import Any
 
 
@@ -63,6 +64,25 @@ def check_number(name: str, value: Any, low: float = -math.inf, high: float = ma
             raise ParameterError(f"{name} must be a finite number (got {value!r})")
         raise ParameterError(f"{name} must be finite and in {text} (got {number:g})")
     return number
+
+
+def check_integer(name: str, value: Any, low: int, high: float = math.inf, *, whole_floats: bool = False,
+                  why: str = "") -> int:
+    """`value` as an int, or a one-line ParameterError naming `name` and the accepted range
+    ("an integer in [8, 4096]", "an integer ≥ 1", then `why`, if given).
+
+    The package's one validator of counts: an int or a NumPy integer in [low, high]; a bool
+    is refused, and so is a float unless `whole_floats` (then 3.0 counts as 3, 3.5 does not).
+    """
+    # (NumPy's integers and floats are registered as numbers.Integral and numbers.Real)
+    ok = not isinstance(value, bool) and isinstance(value, numbers.Real if whole_floats else numbers.Integral)
+    if ok and not isinstance(value, numbers.Integral):
+        ok = math.isfinite(value) and float(value).is_integer()
+    if not ok or not low <= value <= high:
+        text = f"in [{low}, {high:g}]" if high < math.inf else f"≥ {low}"
+        kind = "a whole number" if whole_floats else "an integer"
+        raise ParameterError(f"{name} must be {kind} {text} (got {value!r}{'; ' + why if why else ''})")
+    return int(value)
 
 
 @dataclass(frozen=True)

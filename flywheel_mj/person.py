@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .params import USER_FORCE_RANGE, ParameterError, check_number
+from .params import USER_FORCE_RANGE, ParameterError, check_integer, check_number
 
 #: The userdata address of the person's slots (the `person` attribute of user_force in
 #: models/flywheel.xml; a test pins it), and their order (plugin/input.c, P_*).
@@ -73,11 +73,7 @@ class Person:
         }
         for name, kw in checks.items():
             object.__setattr__(self, name, check_number(name, getattr(self, name), **kw))
-        reps = self.reps
-        if isinstance(reps, bool) or not isinstance(reps, (int, float)) or reps != int(reps) \
-                or not 1 <= reps <= 10_000:
-            raise ParameterError(f"reps must be a whole number in [1, 10000] (got {reps!r})")
-        object.__setattr__(self, "reps", int(reps))
+        object.__setattr__(self, "reps", check_integer("reps", self.reps, 1, 10_000, whole_floats=True))
         if self.fatigue_per_rep >= 1.0:
             raise ParameterError(f"fatigue_per_rep must be in [0, 1) (got {self.fatigue_per_rep:g})")
 

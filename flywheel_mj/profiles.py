@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .params import ParameterError, check_number
+from .params import ParameterError, check_integer, check_number
 
 
 #: The seed workout's pulse amplitude, N m: the one home of the number 1.8.
@@ -165,8 +165,7 @@ class PulseTrain:
     @classmethod
     def from_reps(cls, pulse: Pulse, reps: int, rest: float, first: float = 0.0) -> "PulseTrain":
         """`reps` pulses, each followed by `rest` seconds, the first at `first` s."""
-        if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or not 0 <= reps <= 100_000:
-            raise ParameterError(f"reps must be an integer in [0, 100000] (got {reps!r})")
+        reps = check_integer("reps", reps, 0, 100_000)
         rest = check_number("rest", rest, 0.0, 1e6)
         period = pulse.duration + rest
         return cls(pulse, tuple(first + i * period for i in range(int(reps))))

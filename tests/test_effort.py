@@ -92,7 +92,6 @@ def test_force_velocity_is_closed_loop_and_matches_the_ode():
     drive = ForceVelocity(seed_workout(), omega_max=20.0)
     np.testing.assert_allclose(drive.torque_at(np.array([1.0, 1.0, 1.0]), np.array([0.0, 10.0, 30.0])),
                                [1.8, 0.9, 0.0])
-    assert drive.torque_from(1.8, 10.0) == 0.9
     cfg = load_config(None, ["drive=force_velocity", "omega_max=20"])
     traj = simulate(cfg.device, cfg.profile, cfg.sim)
     ref = solve(cfg.device, cfg.profile, traj.t)

@@ -63,3 +63,28 @@ def test_every_error_class_the_readme_names_imports_from_the_package():
     for name in names:
         assert getattr(flywheel_mj, name) is getattr(errors, name), name
         assert name in flywheel_mj.__all__
+
+
+def test_the_one_count_validator():
+    """`params.check_integer` serves every count of the package (reps, sections, spokes,
+    seeds, workers, population options, frame sizes)."""
+    import numpy as np
+    from flywheel_mj.params import check_integer
+    assert check_integer("n", 3, 1) == 3 and check_integer("n", np.int64(3), 1, 5) == 3
+    assert check_integer("reps", 4.0, 1, 10, whole_floats=True) == 4
+    for bad, kw, text in [(True, {}, r"^n must be an integer ≥ 1 \(got True\)$"),
+                          (2.0, {}, r"^n must be an integer ≥ 1 \(got 2.0\)$"),
+                          (0, {}, r"^n must be an integer ≥ 1 \(got 0\)$"),
+                          (9, {"high": 8}, r"^n must be an integer in \[1, 8\] \(got 9\)$"),
+                          (2.5, {"whole_floats": True}, r"^n must be a whole number ≥ 1 \(got 2.5\)$"),
+                          (float("nan"), {"whole_floats": True}, r"must be a whole number"),
+                          (0, {"why": "none is no wheel"}, r"\(got 0; none is no wheel\)$")]:
+        with pytest.raises(flywheel_mj.ParameterError, match=text):
+            check_integer("n", bad, 1, **kw)
+    from flywheel_mj.person import Person
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    from flywheel_mj.studies.parallel import check_workers
+    for call in (lambda: Person(reps=2.5), lambda: PulseTrain.from_reps(SinePulse(1.0, 1.0), -1, 1.0),
+                 lambda: check_workers(0)):
+        with pytest.raises(flywheel_mj.ParameterError, match="must be"):
+            call()

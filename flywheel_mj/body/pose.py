@@ -206,12 +206,6 @@ class Exercise:
         return [(GRIP_SITES[0], p + np.array([0.0, -half, 0.0])),
                 (GRIP_SITES[1], p + np.array([0.0, half, 0.0]))]
 
-    def strap_direction(self, x: float, effector: np.ndarray) -> np.ndarray:
-        """Unit vector of the strap's pull on the body at the end effector."""
-        if self.name == "squat":
-            return np.array([0.0, 0.0, -1.0])
-        return np.array([-1.0, 0.0, 0.0])
-
     def progress(self, x: float) -> float:
         """Where in the movement `x` is: 0 at x = 0 (squat bottom, row catch), 1 at x_top."""
         return float(np.clip(x / self.x_top, 0.0, 1.0))

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..params import ParameterError
+from ..params import ParameterError, check_integer, check_number
 from .extrude import spoked_mesh
 
 if TYPE_CHECKING:                     # trimesh is imported where a mesh is built
@@ -98,11 +98,7 @@ def axle_inertia(mesh, mass: float) -> float:
 
 
 def _positive(name: str, value, *, unit: str = "m", allow_zero: bool = False) -> float:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if not ok or value < 0 or (value == 0 and not allow_zero):
-        rel = ">= 0" if allow_zero else "> 0"
-        raise ParameterError(f"{name} must be a finite number {rel} {unit} (got {value!r})")
-    return float(value)
+    return check_number(name, value, 0.0, math.inf, low_open=not allow_zero, unit=unit)
 
 
 def _mass(mass, density, volume: float) -> float:
@@ -114,9 +110,7 @@ def _mass(mass, density, volume: float) -> float:
 
 
 def _sections(sections) -> int:
-    if isinstance(sections, bool) or not isinstance(sections, int) or not 8 <= sections <= 4096:
-        raise ParameterError(f"sections must be an integer in [8, 4096] (got {sections!r})")
-    return sections
+    return check_integer("sections", sections, 8, 4096)
 
 
 def disk(*, radius: float, thickness: float = 0.03, mass: float | None = None,
@@ -163,9 +157,7 @@ def spoked(*, radius: float, rim_width: float = 0.03, rim_thickness: float = 0.0
                      ("hub_thickness", hub_thickness), ("spoke_thickness", spoke_thickness)))
     rh, w = _positive("hub_radius", hub_radius), _positive("spoke_width", spoke_width)
     rb = _positive("bore_radius", bore_radius, allow_zero=True)
-    if isinstance(spokes, bool) or not isinstance(spokes, int) or not 2 <= spokes <= 64:
-        raise ParameterError(f"spokes must be an integer in [2, 64] (got {spokes!r}; fewer "
-                             "than 2 leaves the wheel unbalanced)")
+    check_integer("spokes", spokes, 2, 64, why="fewer than 2 leaves the wheel unbalanced")
     ri = R - rw
     if not rb < rh < ri:
         raise ParameterError(f"need bore_radius < hub_radius < radius - rim_width = {ri:g} m "

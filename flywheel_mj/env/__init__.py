@@ -11,8 +11,8 @@ is a `FlywheelPhysics` (accessors ``omega()``, ``theta()``, ``power()``, ``strap
 and whose task is one of `TASKS` (see each task class for observations and reward).
 
 The rigid-mode tasks act on the axle (user torque, N m); ``yoyo_workout`` is strap mode: the
-action is the handle force (N) and its physics, `YoyoPhysics`, applies the yo-yo strap
-through a MuJoCo callback installed around each step only:
+action is the handle force (N) and its physics, `YoyoPhysics`, has the yo-yo strap as the
+device's `flywheel.strap` engine plugin (no callback is installed):
 
     environment = env.load("yoyo_workout", random=0)   # device defaults to Device(mode="strap")
     step = environment.reset()
@@ -27,7 +27,7 @@ import math
 
 from dm_control.rl import control
 
-from ..params import Device, ParameterError, Simulation
+from ..params import Device, ParameterError, Simulation, check_number
 from .physics import FlywheelPhysics, YoyoPhysics
 from .strap_task import STRAP_PHASES, YoyoWorkout
 from .tasks import CONTROL_TIMESTEP, PHASES, FlywheelTask, HoldSpeed, Schedule, TargetPower, Workout
@@ -117,15 +117,14 @@ def load(task: str = "hold_speed", *, random=None, environment_kwargs: dict | No
     task_obj.check_device(device)
 
     step = env_kwargs.get("control_timestep", CONTROL_TIMESTEP)
-    if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
-        raise ParameterError(f"control_timestep must be a positive number of s (got {step!r})")
+    step = check_number("control_timestep", step, 0.0, math.inf, low_open=True, unit="s")
     n_sub = round(step / sim.dt)
     if n_sub < 1 or abs(n_sub * sim.dt - step) > 1e-9 * step:
         raise ParameterError(f"control_timestep = {step:g} s must be a multiple of the physics "
                              f"timestep {sim.dt:g} s")
     limit = env_kwargs.get("time_limit", task_obj.default_time_limit())
-    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit > 0 or math.isnan(limit):
-        raise ParameterError(f"time_limit must be a positive number of s or inf (got {limit!r})")
+    if limit != math.inf:  # inf: no limit
+        limit = check_number("time_limit", limit, 0.0, math.inf, low_open=True, unit="s (or inf)")
 
     physics = cls.PHYSICS.from_device(device, sim=sim)
     return control.Environment(physics, task_obj, time_limit=limit, n_sub_steps=n_sub,

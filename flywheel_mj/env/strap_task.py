@@ -17,7 +17,7 @@ import numpy as np
 from ..model import HANDLE_SLIDE, HINGE, USER_FORCE
 from ..params import ParameterError
 from .physics import YoyoPhysics
-from ..params import check_number
+from ..params import check_integer, check_number
 from .tasks import FlywheelTask, tol
 
 #: Order of the one-hot ``phase`` observation of the strap task.
@@ -88,9 +88,7 @@ class YoyoWorkout(FlywheelTask):
         self._tolerance = 0.1 * self.concentric_power if power_tolerance is None else \
             check_number("power_tolerance", power_tolerance, 0.0, 1e6, low_open=False, unit="W")
         self._margin = 0.5 * self.concentric_power
-        if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or not 1 <= reps <= 10_000:
-            raise ParameterError(f"reps must be an integer in [1, 10000] (got {reps!r})")
-        self.reps = int(reps)
+        self.reps = check_integer("reps", reps, 1, 10_000)
         self.start_payout = check_number("start_payout", start_payout, 0.0, 1e3, low_open=False, unit="m")
 
     def check_device(self, device) -> None:

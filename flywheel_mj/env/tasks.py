@@ -27,7 +27,7 @@ from dm_control.utils import rewards
 from dm_env import specs
 
 from ..model import HINGE, USER_TORQUE
-from ..params import ParameterError, check_number
+from ..params import ParameterError, check_integer, check_number
 from .physics import USER_ACTUATORS, FlywheelPhysics
 
 CONTROL_TIMESTEP = 0.01  #: s, default control timestep Δ
@@ -45,10 +45,8 @@ class Schedule:
     """`reps` repetitions of the same phases, back to back: ((kind, duration s), ...)."""
 
     def __init__(self, phases: tuple[tuple[str, float], ...], reps: int):
-        if isinstance(reps, bool) or not isinstance(reps, (int, np.integer)) or not 1 <= reps <= 10_000:
-            raise ParameterError(f"reps must be an integer in [1, 10000] (got {reps!r})")
+        self.reps = check_integer("reps", reps, 1, 10_000)
         self.phases = tuple((k, d) for k, d in phases if d > 0)
-        self.reps = int(reps)
         self.period = sum(d for _, d in self.phases)  #: length of one rep, s
         self.duration = self.reps * self.period        #: length of the protocol, s
 

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..params import ParameterError
+from ..params import ParameterError, check_number
 from .frames import Poser, camera_argument, sample
 
 MARKER = "marker_bar"
@@ -221,8 +221,7 @@ def check_video(path, traj, *, tolerance_deg: float = 2.0, camera: str | None = 
     """
     from .frames import model_for
     from .video import frame_rate, iter_video, probe_video
-    if not (isinstance(tolerance_deg, (int, float)) and tolerance_deg > 0):
-        raise ParameterError(f"tolerance_deg must be a number > 0 (got {tolerance_deg!r})")
+    tolerance_deg = check_number("tolerance_deg", tolerance_deg, 0.0, 180.0, low_open=True, unit="deg")
     model = model_for(traj, model)
     info = probe_video(path)
     plane = MarkerPlane(model, traj, camera=camera, width=info.width, height=info.height)

@@ -16,7 +16,7 @@ from typing import Callable, Generator
 
 import numpy as np
 
-from ..params import ParameterError
+from ..params import ParameterError, check_integer, check_number
 
 #: Names accepted for MuJoCo's free camera (besides None).
 FREE = "free"
@@ -67,8 +67,7 @@ def check_size(model, width, height) -> tuple[int, int]:
     limits = {"width": int(model.vis.global_.offwidth), "height": int(model.vis.global_.offheight)}
     out = []
     for name, value in (("width", width), ("height", height)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ParameterError(f"{name} must be a positive whole number of pixels (got {value!r})")
+        value = check_integer(f"{name} (pixels)", value, 1)
         if value > limits[name]:
             raise ParameterError(
                 f"{name} must be at most {limits[name]} px, the model's offscreen buffer "
@@ -83,10 +82,7 @@ def check_fps(fps) -> float:
     Raises:
       ParameterError: not a finite number > 0 (or above 1000).
     """
-    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(fps) or not 0 < fps <= 1000:
-        raise ParameterError(f"fps must be a number in (0, 1000] frames/s (got {fps!r})")
-    return float(fps)
+    return check_number("fps", fps, 0.0, 1000.0, low_open=True, unit="frames/s")
 
 
 def frame_times(traj, fps: float) -> np.ndarray:

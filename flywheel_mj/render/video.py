@@ -27,7 +27,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import VideoError
-from ..params import ParameterError
+from ..params import ParameterError, check_number
 from .frames import camera_argument, check_fps, check_size, frame_times, iter_frames, model_for
 
 FORMATS = {".mp4": "mp4", ".gif": "gif"}
@@ -207,8 +207,8 @@ def write_video(traj, path, *, fmt: str | None = None, camera: str | None = "fro
         raise ParameterError(f"progress must be True, False or a callable (got {progress!r})")
     if preset not in PRESETS:
         raise ParameterError(f"preset must be one of {', '.join(PRESETS)} (got {preset!r})")
-    if crf is not None and not (isinstance(crf, (int, float)) and 0 <= crf <= 51):
-        raise ParameterError(f"crf must be a number in [0, 51] (got {crf!r})")
+    if crf is not None:
+        crf = check_number("crf", crf, 0.0, 51.0)
     frames = iter_frames(traj, camera=camera, width=width, height=height, fps=fps, model=model,
                          body=body)
     times = frame_times(traj, fps)

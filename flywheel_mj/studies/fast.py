@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..effort import (FatigueState, ForceVelocity, Noisy, Tabulated, WithBraking, fatigue_level,
+from ..effort import (FatigueState, ForceVelocity, Noisy, force_velocity, Tabulated, WithBraking, fatigue_level,
                       noise_value)
 from ..params import USER_TORQUE_RANGE, ParameterError, check_input_range
 from ..profiles import (ConstantPulse, PulseTrain, SinePulse, TrapezoidPulse, constant_value,
@@ -209,11 +209,9 @@ def _noise_draws(noises, t_end: float):
 
 
 def drive_torque(u: np.ndarray, omega: np.ndarray, omega_max: np.ndarray | None) -> np.ndarray:
-    """τ_user from u (N m) and ω (rad/s): u itself, or `ForceVelocity`'s law (per user ω_max)."""
-    if omega_max is None:
-        return u
-    factor = np.maximum(0.0, 1.0 - omega / omega_max)
-    return np.where(u > 0.0, u * factor, u)
+    """τ_user from u (N m) and ω (rad/s): u itself, or the force-velocity law
+    (`effort.force_velocity`, per user ω_max)."""
+    return u if omega_max is None else force_velocity(u, omega, omega_max)
 
 
 def run_batch(batch: InputBatch, device, sim, metrics, *, keep_omega: bool = False):

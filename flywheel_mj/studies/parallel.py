@@ -18,16 +18,14 @@ from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
-from ..params import ParameterError
+from ..params import ParameterError, check_integer
 
 
 def check_workers(workers: int | None) -> int:
     """The number of local processes: `workers`, or every core when None."""
     if workers is None:
         return os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ParameterError(f"--workers must be an integer ≥ 1 (got {workers!r})")
-    return workers
+    return check_integer("--workers", workers, 1)
 
 
 def ordered_map(fn: Callable, tasks: Iterable, *, workers: int | None = None,

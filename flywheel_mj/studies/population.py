@@ -19,7 +19,7 @@ clipped to them). User i draws its values, in key order, then its noise seed, fr
 on (seed, i) only, so results are identical whatever the number of workers. Users are
 simulated with held input (each step's torque from the state and input at its start):
 the input convention whose controls are known step by step, which the vectorized path
-solves exactly and MuJoCo runs without a per-stage callback.
+solves exactly and MuJoCo runs as one control per step.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import numpy as np
 from ..config import RunConfig
 from ..workout import build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
-from ..params import ParameterError, check_input_range, check_number
+from ..params import ParameterError, check_input_range, check_integer, check_number
 from ..profiles import SEED_TORQUE
 from ..metrics import REP_METRICS, SESSION_METRICS, BatchMetrics, metric_columns, metric_row
 from .fast import BLOCK, InputBatch, drive_torque, run_batch
@@ -129,8 +129,7 @@ class PopulationSpec:
         options = {k: table.pop(k) for k in list(table) if k in OPTIONS}
         for key, value in options.items():
             low = 0 if key in ("seed", "check_users") else 1
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ParameterError(f"[population] {key} must be an integer ≥ {low} (got {value!r})")
+            check_integer(f"[population] {key}", value, low)
         dists = tuple(Distribution.parse(k, table[k]) for k in sorted(table))
         return cls(dists, **{**OPTIONS, **options})
 
