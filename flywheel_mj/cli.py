@@ -145,8 +145,8 @@ def _run_and_write(config, out_dir: Path, *, echo, video: dict | None = None,
         echo(agree.summary())
     else:
         echo(f"person: {traj.meta['reps_completed']} of {traj.meta['person']['reps']} reps "
-             f"completed; energy balance residual {metrics.balance_residual:.2e} J (no ODE "
-             "reference for the closed-loop person)")
+             f"completed; energy balance residual {metrics.balance_residual:.2e} J (bound "
+             f"{metrics.balance_bound:.2e} J; no ODE reference for the closed-loop person)")
     if result is not None:
         echo(result.summary())
     echo(f"wrote {out_dir}/{', '.join(written)} in {time.perf_counter() - t0:.2f} s")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -397,6 +398,26 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     return states, sensors
 
 
+def constraint_torque(model: mujoco.MjModel, sim: Simulation, states: np.ndarray,
+                      controls: np.ndarray, dof: int) -> np.ndarray:
+    """(N + 1,) MuJoCo's constraint torque on `dof` (``qfrc_constraint``, N m: the joint's
+    Coulomb friction) at each of the run's states, with the input of the step it starts
+    (the last state: the last step's), as `mj_forward` computes it there (the model set
+    for `sim` again, as the run had it): a measurement of the friction the engine applies,
+    independent of the energy accounting."""
+    configure(model, sim)
+    data = mujoco.MjData(model)
+    out = np.empty(len(states))
+    last = len(controls) - 1
+    set_state, forward = mujoco.mj_setState, mujoco.mj_forward
+    for k, state in enumerate(states):
+        set_state(model, data, state, STATE_SPEC)
+        set_state(model, data, controls[min(k, last)], CONTROL_SPEC)
+        forward(model, data)
+        out[k] = data.qfrc_constraint[dof]
+    return out
+
+
 def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:
     ok = np.all(np.isfinite(states), axis=1)
     if not np.all(ok):
@@ -491,14 +512,15 @@ def simulate(device: Device = Device(), profile: Any = None,
         windows = profile.windows() if hasattr(profile, "windows") else ()
     if stepper is not None:
         meta["located_events"] = list(stepper.log)
+    friction = functools.partial(constraint_torque, model, sim, states, controls, lay.hinge_dof)
     if not strap_mode:
         return Trajectory(t=t, theta=theta, omega=omega, tau_user=u, tau_step=applied,
-                          device=device, sim=sim, windows=windows, meta=meta)
+                          device=device, sim=sim, windows=windows, meta=meta, measure_constraint=friction)
     record = lay.strap_record
     tension = sensors[:, lay.sensors[STRAP_TENSION]].copy()
     traj = StrapTrajectory(
         t=t, theta=theta, omega=omega, tau_user=sensors[:, lay.sensors[STRAP_TORQUE]].copy(), device=device,
-        sim=sim, windows=windows, meta=meta, x=qpos[:, lay.handle_qpos].copy(),
+        sim=sim, windows=windows, meta=meta, measure_constraint=friction, x=qpos[:, lay.handle_qpos].copy(),
         v=qvel[:, lay.handle_dof].copy(), force_user=u, force_step=applied,
         tension_step=states[1:, record].copy(), tau_step=states[1:, record + 1].copy(),
         stretch=sensors[:, lay.sensors[STRAP_STRETCH]].copy(),

@@ -3,7 +3,8 @@
 Per rep (the profile's window [start, end) plus nothing after it):
 peak and mean user power (W), energy delivered (J, the work by the user over the
 window), peak ω (rad/s), impulse ∫τ_user dt (N m s), and the time of peak power.
-Per session: totals, the work-energy balance W = ΔK + D, and the axle's losses split by
+Per session: totals, the work-energy balance W = ΔK + D with each term measured on its
+own (`Trajectory.balance_residual` and its derived bound), and the axle's losses split by
 law (viscous, quadratic drag, Coulomb) with the drag's share.
 
 The window metrics are written once, over (time, users): `WindowMetrics` takes samples in
@@ -119,7 +120,8 @@ class SessionMetrics:
     work: float               #: J, total user work
     dissipated: float         #: J, total energy taken by friction
     delta_kinetic: float      #: J, K(t_end) − K(0)
-    balance_residual: float   #: J, |W − ΔK − D|
+    balance_residual: float   #: J, |W − ΔK − D|, each term on its own (`Trajectory.balance_residual`)
+    balance_bound: float      #: J, the bound it must stay within (`Trajectory.balance_bound`)
     peak_power: float         #: W
     mean_power: float         #: W, work / duration
     peak_omega: float         #: rad/s
@@ -345,6 +347,7 @@ def session_metrics(traj: Trajectory) -> SessionMetrics:
     return SessionMetrics(
         duration=duration, work=work, dissipated=float(traj.dissipated[-1]),
         delta_kinetic=float(traj.K[-1] - traj.K[0]), balance_residual=traj.balance_residual(),
+        balance_bound=traj.balance_bound(),
         peak_power=float(np.max(traj.P)), mean_power=work / duration if duration > 0 else 0.0,
         peak_omega=float(np.max(np.abs(traj.omega))), final_omega=float(traj.omega[-1]),
         impulse=float(cumulative_trapezoid(traj.tau_user, traj.t)[-1]), reps=rep_metrics(traj),
@@ -375,7 +378,8 @@ def rep_table(metrics: SessionMetrics) -> str:
                      f"{ph.peak_power_ratio:>7.2f} {turn:>7} {tension:>9}")
         lines.append(line)
     lines.append(f"session: work {metrics.work:.4f} J, dissipated {metrics.dissipated:.4f} J, "
-                 f"ΔK {metrics.delta_kinetic:.4f} J, balance residual {metrics.balance_residual:.2e} J")
+                 f"ΔK {metrics.delta_kinetic:.4f} J, balance residual {metrics.balance_residual:.2e} J "
+                 f"(bound {metrics.balance_bound:.2e} J)")
     if metrics.dissipated_drag > 0:
         lines.append(f"axle losses: viscous {metrics.dissipated_viscous:.4f} J, drag "
                      f"{metrics.dissipated_drag:.4f} J ({metrics.drag_share:.1%}), Coulomb "
@@ -398,5 +402,6 @@ def _person_table(metrics: SessionMetrics) -> str:
                      f"{p.range_of_motion:>6.3f}")
     lines.append(f"session: work {metrics.work:.4f} J, mean power {metrics.mean_power:.2f} W, "
                  f"dissipated {metrics.dissipated:.4f} J, ΔK {metrics.delta_kinetic:.4f} J, "
-                 f"balance residual {metrics.balance_residual:.2e} J")
+                 f"balance residual {metrics.balance_residual:.2e} J "
+                 f"(bound {metrics.balance_bound:.2e} J)")
     return "\n".join(lines)

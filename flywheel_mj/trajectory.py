@@ -10,21 +10,26 @@ step k, from t_k to t_{k+1} (N values):
 - ``tau_net`` = I(ω_{k+1} − ω_k)/h: the net torque the integrator applied, N m.
 - ``tau_friction`` = tau_net − tau_step: the friction torque (damping + Coulomb) the
   integrator applied, N m.
+- ``tau_constraint``: MuJoCo's own constraint torque on the hinge at each sample
+  (``qfrc_constraint``, the joint's Coulomb friction), measured by the driver.
 
 Work and dissipation are summed with the same weights, so that they match the
-integrator: W_k = h·τ̄_k·ω̄_k and D_k = −h·τ_f,k·ω̄_k with ω̄_k = (ω_k + ω_{k+1})/2.
-Since ½I(ω_{k+1}² − ω_k²) = I(ω_{k+1} − ω_k)·ω̄_k, the balance W = ΔK + D closes to
-round-off by construction; what it proves is that the torque MuJoCo applied is the
-torque these weights say (checked independently in the lossless case, where D must be
-zero, and by the friction law τ_f = −bω − τ_c·sign(ω) while slipping).
+integrator: W_k = h·τ̄_k·ω̄_k with ω̄_k = (ω_k + ω_{k+1})/2. `dissipated` is what friction
+took as the rest of I·Δω (so W = ΔK + `dissipated` is an identity, not a check). The
+energy balance (`balance_residual`) takes every term on its own: W from the applied
+torque, ΔK from the end speeds, the viscous and drag losses integrated law by law from
+the samples, and the Coulomb loss from the measured constraint torque; they close only
+within the derived `balance_bound` if MuJoCo applied what the laws say.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -53,6 +58,18 @@ class Trajectory:
     sim: Simulation
     windows: tuple = ()     #: rep windows (start, end), s
     meta: dict = field(default_factory=dict)
+    #: measures `tau_constraint` when first asked (`driver.constraint_torque` over the run's
+    #: states: a pass of `mj_forward` that runs that need no balance do not pay)
+    measure_constraint: Callable[[], np.ndarray] | None = field(default=None, repr=False)
+
+    @functools.cached_property
+    def tau_constraint(self) -> np.ndarray:
+        """MuJoCo's constraint torque on the hinge at the samples (``qfrc_constraint``: the
+        Coulomb friction, −τ_c·sign ω slipping, the holding torque stuck), each with the
+        input of the step it starts, N m."""
+        if self.measure_constraint is None:
+            raise ValueError("this trajectory has no measured constraint torque (no MuJoCo run)")
+        return np.asarray(self.measure_constraint(), dtype=float)
 
     @property
     def dt(self) -> float:
@@ -85,10 +102,11 @@ class Trajectory:
 
     @property
     def tau_coulomb_step(self) -> np.ndarray:
-        """(N,) the rest of the axle's torque over each step, N m: the Coulomb friction
-        (−τ_c·sign ω slipping, the sticking torque while stuck), plus the O(h²) by which the
-        integrator's stage-weighted viscous and drag torques differ from the laws at ω̄_k."""
-        return self.tau_friction_step - self.tau_viscous_step - self.tau_drag_step
+        """(N,) the Coulomb friction over each step, N m, measured: MuJoCo's constraint
+        torque on the hinge at the step's start (`tau_constraint`), which the integrator
+        applies over the whole step while the wheel slips (−τ_c·sign ω) and, while it is
+        stuck, at the step's first stage."""
+        return self.tau_constraint[:-1]
 
     @property
     def tau_net(self) -> np.ndarray:
@@ -130,9 +148,67 @@ class Trajectory:
         """Cumulative energy taken by friction, −Σ h·τ_f,k·ω̄_k, J."""
         return np.concatenate(([0.0], np.cumsum(-self.dt * self.tau_friction_step * self.omega_mid)))
 
+    @property
+    def dissipated_by_law(self) -> np.ndarray:
+        """Cumulative energy taken at the axle, each loss measured on its own, J: the viscous
+        and drag laws integrated from the samples by the trapezoid rule (∫bω² dt, ∫k|ω|³ dt)
+        and the measured Coulomb torque's work, −Σ h·τ_c,k·ω̄_k (never the rest of I·Δω)."""
+        d, h, w = self.device, self.dt, np.abs(self.omega)
+        power = d.damping * w**2 + d.drag * w**3
+        per_step = 0.5 * h * (power[1:] + power[:-1]) - h * self.tau_coulomb_step * self.omega_mid
+        return np.concatenate(([0.0], np.cumsum(per_step)))
+
+    def _wheel_residual(self) -> float:
+        """|Σh·τ̄ω̄ − ΔK − D_law| of the wheel, J (τ̄: the torque applied to it but friction)."""
+        wheel_work = float(np.sum(self.dt * self.tau_step * self.omega_mid))
+        return abs(wheel_work - float(self.K[-1] - self.K[0]) - float(self.dissipated_by_law[-1]))
+
     def balance_residual(self) -> float:
-        """|W − ΔK − D| at the end, J."""
-        return float(abs(self.work[-1] - (self.K[-1] - self.K[0]) - self.dissipated[-1]))
+        """|W − ΔK − D| at the end, J, with every term measured on its own (D:
+        `dissipated_by_law`): within `balance_bound` if MuJoCo applied the laws."""
+        return self._wheel_residual()
+
+    def balance_bound(self) -> float:
+        """The bound of `balance_residual`, J, from the numerics:
+
+        - the trapezoid rule's error on the loss power p = bω² + k|ω|³, (h/12)·Σ|Δ²p| over
+          the samples, twice (the integrator's stage-weighted damping against the law at
+          the samples). The applied torque's work does not enter: W − ΔK is the rest of
+          I·Δω by construction, so the residual is the axle's applied losses against their
+          laws and the measured Coulomb torque;
+        - for the one-stage integrators, which apply the damping at the step's end speed
+          (implicitly), not at the mean speed the estimators use:
+          Σ h·(b + 2k|ω̄|)·|ω̄|·|Δω|/2, twice;
+        - for RK4, whose later stages see the constraint torque of their trial states: the
+          change of the measured constraint torque over each step times its speed,
+          Σ h·|Δτ_c|·|ω̄| (zero while slipping);
+        - at each step that ends at rest (a stop), the Coulomb torque over it, τ_c·h·|ω̄|:
+          near rest the soft friction constraint's torque depends on how it is solved over
+          the step (the `discrete` integrator's implicit solve applies τ_c where
+          `mj_forward` at the step's start gives half of it);
+        - with the fixed step (events off), the Coulomb torque over one step at each stop
+          inside a step, τ_c·h·max|ω| (none once stops are located);
+        - round-off, 1e-12 of Σ h·|τ̄ω̄|.
+        """
+        d, h, sim = self.device, self.dt, self.sim
+        w = np.abs(self.omega)
+
+        def trapezoid_error(f):
+            return h / 12.0 * float(np.sum(np.abs(np.diff(f, 2)))) if f.size > 2 else 0.0
+        bound = 2.0 * trapezoid_error(d.damping * w**2 + d.drag * w**3)
+        wm = np.abs(self.omega_mid)
+        if sim.integrator != "rk4":
+            per_speed = (d.damping + 2 * d.drag * wm) * wm
+            bound += 2.0 * float(np.sum(h * per_speed * 0.5 * np.abs(np.diff(self.omega))))
+        else:
+            bound += float(np.sum(h * np.abs(np.diff(self.tau_constraint)) * wm))
+        moving = w > 0.0
+        stopping = moving[:-1] & ~moving[1:]
+        bound += d.friction * h * float(np.sum(wm[stopping]))
+        if sim.events == "off":
+            bound += d.friction * h * int(np.count_nonzero(stopping)) * float(np.max(w))
+        scale = float(np.sum(np.abs(self.tau_step * self.omega_mid)) * h)
+        return bound + 1e-12 * max(scale, 1.0)
 
     def axle_losses(self) -> dict[str, float]:
         """The axle's dissipation by law, each term measured on its own from the samples, J:
@@ -149,9 +225,12 @@ class Trajectory:
         """The CSV columns, name → (N + 1,) array; names carry no units (see `UNITS`).
 
         ``tau_user`` is the sample τ_user(t_k). The torques of the step from t_k to t_k+1
-        (the last row repeats the last step's) add up exactly: ``tau_applied`` (the user
-        torque the integrator applied over the step) + ``tau_viscous`` + ``tau_drag`` +
-        ``tau_coulomb`` = ``tau_net`` = I·Δω/h.
+        (the last row repeats the last step's), each measured on its own: ``tau_applied``
+        (the user torque the integrator applied over the step), ``tau_viscous`` and
+        ``tau_drag`` (the laws at the step's mean speed), ``tau_coulomb`` (MuJoCo's
+        constraint torque on the hinge) and ``tau_net`` = I·Δω/h. Their sum differs from
+        tau_net by what the integrator's stages add to the laws at the mean speed: O(h²)
+        for RK4, O(h) for the one-stage integrators' implicit damping.
         """
         return {
             "t": self.t, "theta": self.theta, "omega": self.omega,
@@ -207,11 +286,13 @@ class StrapTrajectory(Trajectory):
     - user work W = Σ h·F̄_k·v̄_k; the handle gets exactly ΔK_h = Σ h·(F̄_k − T̄_k)·v̄_k;
     - energy into the strap Σ h·(T̄_k·v̄_k − τ̄_k·ω̄_k); its dissipation D_s is that minus
       ΔU (U = ½k·max(s, 0)², or ½k·s² for the linear strap);
-    - axle dissipation D_a = −Σ h·τ_f,k·ω̄_k with τ_f,k = I·Δω/h − τ̄_k.
+    - axle dissipation D_a = −Σ h·τ_f,k·ω̄_k with τ_f,k = I·Δω/h − τ̄_k (`dissipated_axle`).
 
-    So W = ΔK_h + ΔK_w + ΔU + D_s + D_a closes to round-off, and the integrator's error
-    shows where it belongs: in D_s, which for the linear strap must equal ∫c·ṡ² dt (a
-    test checks that it converges to it at the integrator's order).
+    With D_a as that rest, W = ΔK_h + ΔK_w + ΔU + D_s + D_a is an identity; the energy
+    balance (`balance_residual`) takes the axle's losses law by law instead, with the
+    measured Coulomb torque (`dissipated_by_law`), and holds within `balance_bound`. The
+    integrator's error shows where it belongs: in D_s, which for the linear strap must
+    equal ∫c·ṡ² dt (a test checks that it converges to it at the integrator's order).
 
     In a MuJoCo run the samples of the strap (``tension``, ``stretch``, ``stretch_rate``,
     ``paid_out``, and ``tau_user``, its torque on the wheel) are the `flywheel.strap`
@@ -284,10 +365,20 @@ class StrapTrajectory(Trajectory):
         return self.dissipated_strap + self.dissipated_axle
 
     def balance_residual(self) -> float:
-        """|W − ΔK_handle − ΔK_wheel − ΔU − D| at the end, J."""
+        """|W − ΔK_handle − ΔK_wheel − ΔU − D_s − D_a| at the end, J, with the axle's losses
+        D_a measured law by law (`dissipated_by_law`). The handle and strap terms close to
+        round-off by construction (m·Δv = h·(F̄ − T̄) is what the integrator did), so what
+        remains is the wheel's balance: within `balance_bound`."""
         stored = (self.K[-1] - self.K[0] + self.kinetic_handle[-1] - self.kinetic_handle[0]
                   + self.potential[-1] - self.potential[0])
-        return float(abs(self.work[-1] - stored - self.dissipated[-1]))
+        return float(abs(self.work[-1] - stored - self.dissipated_strap[-1]
+                         - self.dissipated_by_law[-1]))
+
+    def balance_bound(self) -> float:
+        """The bound of `balance_residual`, J: the wheel's (`Trajectory.balance_bound`, its
+        applied torque the strap's) plus round-off, 1e-12 of Σ h·|F̄v̄|."""
+        scale = float(np.sum(np.abs(self.force_step * self.v_mid)) * self.dt)
+        return super().balance_bound() + 1e-12 * max(scale, 1.0)
 
     def columns(self) -> dict[str, np.ndarray]:
         cols = super().columns()

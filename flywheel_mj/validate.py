@@ -4,7 +4,8 @@ Every scenario runs for each integrator and input mode at dt = 1 ms with events 
 (``events = locate``, the default); the scenarios with events (stops, breakaways, slack ↔
 taut, turnarounds) run again with MuJoCo's fixed step (``events = off``), so the table
 shows what locating them buys. A row reports the max absolute and relative error of ω and
-K against the reference fed the same input, the energy-balance residual, and the observed
+K against the reference fed the same input, the energy-balance residual (each term
+measured on its own, against its derived bound), and the observed
 convergence order as dt halves. Each tolerance below says why it is what it is; a row
 fails if any check misses.
 """
@@ -177,40 +178,11 @@ def turnaround_bound(dev: Device, ref, dt: float) -> float:
 
 
 def independent_balance(traj) -> tuple[float, float]:
-    """(|W − ΔK − D_laws|, its bound), J, for a rigid run, each term measured on its own:
-    W = Σ h·τ̄_k·ω̄_k from the torque the integrator applied, ΔK from the end speeds, and
-    D_laws the losses integrated law by law from the samples (`Trajectory.axle_losses`:
-    the trapezoid rule on bω² + k|ω|³, τ_c·Σ|Δθ|), not as the rest of I·Δω. They close only
-    if MuJoCo applied the torque and the losses the laws say. The bound adds:
-
-    - the trapezoid rule's error on the loss power p and on the user's power τω, each
-      (h/12)·Σ|Δ²(·)| over the samples, twice (W uses the same mean-speed weights);
-    - for the one-stage integrators, which apply the damping at the step's end speed
-      (implicitly) and advance θ with it, not with the mean speed the estimators use:
-      Σ h·((b + 2k|ω̄|)·|ω̄| + τ_c)·|Δω|/2, first order in h, twice;
-    - with the fixed step (events off), the Coulomb torque over one step at each stop
-      inside a step, τ_c·h·max|ω| (none once stops are located);
-    - round-off, 1e-12 of ∫|P|dt.
-    """
-    d, h, sim = traj.device, traj.dt, traj.sim
-    w = np.abs(traj.omega)
-    residual = abs(float(traj.work[-1]) - float(traj.K[-1] - traj.K[0])
-                   - sum(traj.axle_losses().values()))
-
-    def trapezoid_error(f):
-        return h / 12.0 * float(np.sum(np.abs(np.diff(f, 2)))) if f.size > 2 else 0.0
-    bound = 2.0 * (trapezoid_error(d.damping * w**2 + d.drag * w**3)
-                   + trapezoid_error(traj.tau_user * traj.omega))
-    if sim.integrator != "rk4":
-        wm = np.abs(traj.omega_mid)
-        per_speed = (d.damping + 2 * d.drag * wm) * wm + d.friction
-        bound += 2.0 * float(np.sum(h * per_speed * 0.5 * np.abs(np.diff(traj.omega))))
-    if sim.events == "off":
-        moving = w > 0.0
-        stops = int(np.count_nonzero(moving[:-1] & ~moving[1:]))
-        bound += d.friction * h * stops * float(np.max(w))
-    scale = float(np.sum(np.abs(traj.tau_step * traj.omega_mid)) * h)
-    return residual, bound + 1e-12 * max(scale, 1.0)
+    """(|W − ΔK − D|, its bound), J, each term measured on its own: W from the torque the
+    integrator applied, ΔK from the end speeds, D the losses law by law from the samples
+    with the Coulomb torque measured in MuJoCo (`Trajectory.balance_residual`,
+    `Trajectory.balance_bound`, where the bound is derived)."""
+    return traj.balance_residual(), traj.balance_bound()
 
 
 @dataclass(frozen=True)
@@ -282,14 +254,16 @@ def checks_for(scn: Scenario, row: Row) -> list[Check]:
     if d.mode == "strap":
         return out + _strap_checks(scn, row, rk4)
     lossless = d.damping == 0.0 and d.friction == 0.0 and d.drag == 0.0
-    # Work balance W = ΔK + D: closes by construction of the estimators; 1e-9·∫|P|dt
-    # is far above the round-off of 8000 sums (~1e-13 J) and far below any physics.
-    scale = max(row.work_scale, 1.0)
-    out.append(Check("balance residual / max(∫|P|dt, 1 J)", row.balance_residual / scale, 0.0, 1e-9,
-                     "W = ΔK + D holds to round-off when the work estimator matches the integrator"))
-    out.append(Check("|W − ΔK − D_laws| / its bound", row.balance_laws / row.balance_laws_bound, 0.0, 1.0,
-                     "the work of the applied torque, ΔK and each loss law integrated on its own "
-                     "close within the trapezoid rule's error: MuJoCo applied the laws' torques"))
+    if lossless:
+        # No loss: W = ΔK exactly (W from the applied torque, ΔK from the end speeds);
+        # 1e-9·∫|P|dt is far above the round-off of 8000 sums (~1e-13 J).
+        scale = max(row.work_scale, 1.0)
+        out.append(Check("|W − ΔK| / max(∫|P|dt, 1 J)", row.balance_residual / scale, 0.0, 1e-9,
+                         "lossless: the work of the applied torque is the kinetic energy gained"))
+    out.append(Check("|W − ΔK − D| / its bound", row.balance_laws / row.balance_laws_bound, 0.0, 1.0,
+                     "the work of the applied torque, ΔK, each loss law integrated on its own and "
+                     "the measured Coulomb torque's work close within the trapezoid rule's error: "
+                     "MuJoCo applied the laws' torques"))
     if lossless and getattr(scn.profile, "starts", None) == ():
         out.append(Check("max |ω − ω0| (rad/s)", row.max_abs_omega, 0.0, 0.0,
                          "no torque, no loss: every integrator must keep ω exactly"))
@@ -329,10 +303,10 @@ def checks_for(scn: Scenario, row: Row) -> list[Check]:
 
 
 def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
-    scale = max(row.work_scale, 1.0)
-    out = [Check("balance residual / max(∫|F·v|dt, 1 J)", row.balance_residual / scale, 0.0, 1e-9,
-                 "W = ΔK_handle + ΔK_wheel + ΔU + D holds to round-off with the integrator-"
-                 "matched estimators (the integrator's error sits in the strap's dissipation)")]
+    out = [Check("|W − ΔK_handle − ΔK_wheel − ΔU − D| / its bound", row.balance_laws / row.balance_laws_bound,
+                 0.0, 1.0, "the user's work, the energies and the losses (the axle's law by law, "
+                 "the measured Coulomb torque's; the strap's from its tension) close within the "
+                 "trapezoid rule's error (the integrator's error sits in the strap's dissipation)")]
     located = row.events == "locate"
     if scn.kind == "strap" and scn.smooth:
         if rk4:
@@ -397,7 +371,7 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
     residual = (abs(traj.work[-1] - (traj.K[-1] - traj.K[0])) if lossless
                 else traj.balance_residual())
     stuck = agree.reference.stuck
-    laws, laws_bound = independent_balance(traj) if scn.device.mode == "rigid" else (0.0, 1.0)
+    laws, laws_bound = independent_balance(traj)
     row = Row(scn.name, integrator, input_mode, events, scn.reference, agree.max_abs_omega,
               agree.max_rel_omega, agree.max_rel_kinetic, residual, work_scale,
               _observed_order(scn, integrator, input_mode, events) if with_order else None,

@@ -115,7 +115,7 @@ def test_friction_follows_the_coulomb_and_viscous_law_while_slipping(integrator)
     # from −bω̄ by O(b·|Δω|) ≲ 0.03 · 0.01 rad/s per step.
     np.testing.assert_allclose(traj.tau_friction_step[slipping], expected[slipping], atol=5e-4)
     assert np.all(np.diff(traj.dissipated) >= -1e-12)
-    assert traj.balance_residual() < 1e-10
+    assert traj.balance_residual() <= traj.balance_bound()
 
 
 def test_the_wheel_does_not_move_under_a_torque_below_friction():
@@ -150,14 +150,17 @@ def test_trajectory_columns_and_units():
 
 def test_the_csv_torques_add_up_and_each_is_its_law():
     """Over every step (the first row too) tau_applied + tau_viscous + tau_drag + tau_coulomb
-    = tau_net, to round-off; without Coulomb friction tau_coulomb is only the O(h²) gap
-    between RK4's stage-weighted damping and the laws at ω̄: about (b + 2k|ω|)·h²·|ω''|/12
-    with |ω''| ≤ 20 rad/s³ in the seed workout, ~1e-7 N m; 1e-6 N m allows for the input's
-    kinks (8e-8 N m measured, with and without Coulomb friction)."""
+    = tau_net, each measured on its own (tau_coulomb: MuJoCo's constraint torque at the
+    step's start), within the O(h²) gap between RK4's stage-weighted damping and the laws
+    at ω̄: about (b + 2k|ω|)·h²·|ω''|/12 with |ω''| ≤ 20 rad/s³ in the seed workout, ~1e-7
+    N m; 1e-6 N m allows for the input's kinks (8e-8 N m measured, with and without Coulomb
+    friction); plus, while the wheel is stuck, the holding torque's change over the step,
+    which RK4's later stages see."""
     for dev in (Device(drag=1e-3), Device(friction=0.0, drag=1e-3)):
         cols = simulate(dev, seed_workout(), Simulation()).columns()
         parts = cols["tau_applied"] + cols["tau_viscous"] + cols["tau_drag"] + cols["tau_coulomb"]
-        np.testing.assert_allclose(parts, cols["tau_net"], rtol=0, atol=1e-12)
+        gap = np.abs(parts - cols["tau_net"])[:-1]
+        assert np.all(gap <= np.abs(np.diff(cols["tau_coulomb"])) + 1e-6)
         w = cols["omega"]
         if dev.friction == 0.0:
             assert np.max(np.abs(cols["tau_coulomb"])) < 1e-6

@@ -100,13 +100,13 @@ def test_fast_path_equals_plain_loop_with_events(device, profile, sim):
 
 def test_energy_accounting_closes_across_events():
     """The sub-steps' stage-weighted records, weighted by their lengths, are what the
-    integrator applied over the grid step: W = ΔK + ΔU + D still closes (to 1e-9 of
-    ∫|F·v| dt, far above the ~1e-13 J round-off of 8000 sums), and the axle's dissipation,
+    integrator applied over the grid step: W = ΔK + ΔU + D still closes (D at the axle law
+    by law, within the derived `balance_bound`), and the axle's dissipation,
     b·ω² + τ_c·|ω| ≥ 0, never decreases (to the round-off of a step's energy flow). The
     strap's own dissipation is where RK4's error sits, so it is not checked step by step."""
     traj = simulate(STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), Simulation())
     scale = max(float(np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt), 1.0)
-    assert traj.balance_residual() <= 1e-9 * scale
+    assert traj.balance_residual() <= traj.balance_bound() and scale > 1.0
     flow = traj.dt * (np.abs(traj.tau_step * traj.omega_mid) + traj.device.friction * np.abs(traj.omega_mid))
     assert np.all(np.diff(traj.dissipated_axle) >= -64 * np.finfo(float).eps * np.maximum(flow, 1e-300))
     assert len(traj.meta["located_events"]) > 10

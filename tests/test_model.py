@@ -117,6 +117,8 @@ def test_loads_in_dm_control_mjcf():
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("FLYWHEEL_MJ_TEST_INSTALLED") == "1",
+                    reason="the suite itself runs from the installed wheel (scripts/test.sh, tests/test_wheel.py)")
 def test_the_wheel_carries_the_plugin_and_the_models_and_runs_installed(tmp_path):
     """`pip wheel` (what `python -m build` does) gives a platform wheel with the compiled
     plugin and the MJCF inside; installed from it, outside the checkout, with this

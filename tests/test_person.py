@@ -59,7 +59,7 @@ def test_energy_balance_closes_for_the_person(squat):
     """The person's work = ΔK_handle + ΔK_wheel + ΔU + the strap's dissipation (no axle
     losses): to round-off with the integrator-matched estimators."""
     m = session_metrics(squat)
-    assert m.balance_residual <= 1e-9 * m.work and m.work > 1000.0
+    assert m.balance_residual <= m.balance_bound and m.work > 1000.0
 
 
 def test_work_per_rep_rises_and_peak_speed_falls_with_inertia():

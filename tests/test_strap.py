@@ -45,7 +45,7 @@ def test_fast_path_equals_plain_loop_in_strap_mode(integrator, input_mode):
 def test_energy_balance_closes(model):
     traj = simulate(STRAP.replace(strap_model=model), PULLS, Simulation())
     scale = np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt
-    assert traj.balance_residual() <= 1e-10 * scale
+    assert traj.balance_residual() <= traj.balance_bound() and scale > 1.0
     # The handle gets exactly what the integrator applied: m·Δv = h·(F̄ − T̄).
     np.testing.assert_allclose(STRAP.handle_mass * np.diff(traj.v),
                                traj.dt * (traj.force_step - traj.tension_step), rtol=0, atol=1e-13)

@@ -112,10 +112,8 @@ def test_the_independent_balance_catches_a_wrong_torque(integrator):
     residual, bound = validate.independent_balance(traj)
     assert residual <= bound
     doubled = dataclasses.replace(traj, tau_step=2.0 * traj.tau_step)
-    assert doubled.balance_residual() < 1e-9  # D as the rest of I·Δω absorbs any torque
     residual, bound = validate.independent_balance(doubled)
     assert residual > 100 * bound
     wrong_b = dataclasses.replace(traj, device=traj.device.replace(damping=1.1 * traj.device.damping))
-    assert wrong_b.balance_residual() < 1e-9  # the construction cannot see it
     residual, bound = validate.independent_balance(wrong_b)
     assert residual > 10 * bound

@@ -101,6 +101,8 @@ def test_the_plugin_is_compiled_into_the_install():
     assert model.nplugin >= 2
     dist = importlib.metadata.distribution("flywheel-mj")
     assert any(f.name == library for f in dist.files or ())
+    wheel = dist.read_text("WHEEL") or ""
+    assert "Root-Is-Purelib: false" in wheel and "-none-any" not in wheel  # a platform wheel
 
 
 @installed_only
