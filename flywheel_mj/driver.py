@@ -27,6 +27,8 @@ import dataclasses
 import functools
 import math
 import re
+import sys
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -198,18 +200,58 @@ def initial_state(model: mujoco.MjModel, *, omega0: float = 0.0, theta0: float =
     return state
 
 
-@contextlib.contextmanager
+class _WarningRoute:
+    """MuJoCo's warning handler is one per process: while any run captures warnings, one
+    router is installed, which hands each warning to the innermost capture of the thread
+    that raised it (MuJoCo calls the handler on the thread that steps), or, from a thread
+    with no capture, to the handler that was there before (or stderr, for MuJoCo's own).
+    The previous handler is back once the last capture ends."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.local = threading.local()
+        self.users = 0
+        self.previous = None
+
+    def __call__(self, message: str) -> None:
+        stack = getattr(self.local, "stack", None)
+        if stack:
+            stack[-1].append(message)
+        elif self.previous is not None:
+            self.previous(message)
+        else:
+            print(f"MuJoCo warning: {message}", file=sys.stderr)
+
+    @contextlib.contextmanager
+    def capture(self):
+        messages: list[str] = []
+        with self.lock:
+            if self.users == 0:
+                self.previous = mujoco.get_mju_user_warning()
+                mujoco.set_mju_user_warning(self)
+            self.users += 1
+        stack = self.local.__dict__.setdefault("stack", [])
+        stack.append(messages)
+        try:
+            yield messages
+        finally:
+            stack.pop()
+            with self.lock:
+                self.users -= 1
+                if self.users == 0:
+                    mujoco.set_mju_user_warning(self.previous)
+                    self.previous = None
+
+
+_warnings = _WarningRoute()
+
+
 def captured_warnings():
-    """Collect MuJoCo's warnings in a list for the duration of a run, instead of MuJoCo
-    printing them and appending them to MUJOCO_LOG.TXT in the current directory; the
-    previous handler is restored after. The run reports a warning as `SimulationDiverged`."""
-    messages: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield messages
-    finally:
-        mujoco.set_mju_user_warning(previous)
+    """Collect the MuJoCo warnings of this thread's run in a list for its duration, instead
+    of MuJoCo printing them and appending them to MUJOCO_LOG.TXT in the current directory
+    (`_WarningRoute`: runs in other threads keep their own). The run reports a warning as
+    `SimulationDiverged`."""
+    return _warnings.capture()
 
 
 #: Largest ω·h at which each integrator keeps an undamped oscillation bounded (RK4's

@@ -55,3 +55,54 @@ def test_no_global_callback_is_installed_during_a_run(mode, fast):
     assert len(seen) >= (1 if fast else 2)  # the plain loop reports before its first step too
     for state in seen:
         assert state == {**{name: None for name in HOOKS}, "mjcb_time": timer}
+
+
+BARE = """<mujoco><worldbody><body><joint name="j" type="hinge"/><geom size=".1"/></body>
+</worldbody><actuator><motor joint="j"/></actuator></mujoco>"""
+
+
+def _warn_once(model) -> None:
+    """One MuJoCo warning (a NaN control: mjWARN_BADCTRL) raised on this thread."""
+    data = mujoco.MjData(model)
+    data.ctrl[0] = float("nan")
+    mujoco.mj_step(model, data)
+
+
+def test_warnings_go_to_the_run_of_the_thread_that_raised_them():
+    """MuJoCo's warning handler is one per process; each capture (`captured_warnings`, one
+    per run) gets the warnings of its own thread only, a thread with none gets the handler
+    that was there before, and that handler is back when the last capture ends."""
+    import threading
+
+    from flywheel_mj.driver import captured_warnings
+    model = mujoco.MjModel.from_xml_string(BARE)
+    outside: list[str] = []
+    mujoco.set_mju_user_warning(outside.append)
+    try:
+        inside_a, started, done = {}, threading.Barrier(2), threading.Event()
+
+        def run_a():
+            with captured_warnings() as messages:
+                started.wait()
+                _warn_once(model)
+                done.wait()
+                inside_a["a"] = list(messages)
+
+        thread = threading.Thread(target=run_a)
+        thread.start()
+        with captured_warnings() as mine:
+            started.wait()
+            with captured_warnings() as nested:
+                _warn_once(model)
+            uncaptured = threading.Thread(target=_warn_once, args=(model,))
+            uncaptured.start()
+            uncaptured.join()
+            done.set()
+        thread.join()
+        assert len(inside_a["a"]) == 1 and "ctrl" in inside_a["a"][0].lower()
+        assert len(nested) == 1 and mine == []
+        assert len(outside) == 1  # the thread without a capture: the previous handler
+        _warn_once(model)
+        assert len(outside) == 2  # restored once the last capture ended
+    finally:
+        mujoco.set_mju_user_warning(None)
