@@ -217,23 +217,29 @@ def test_the_memory_refusal_comes_before_any_large_allocation(tmp_path, assignme
 
 def test_sigterm_and_sighup_leave_nothing_behind(tmp_path):
     """A long render stopped by SIGTERM or SIGHUP cleans up as Ctrl-C does: no staging folder,
-    no partial clip; a staging folder left by a dead process is removed by the next run."""
+    no partial clip; a staging folder left by a dead process is removed by the next run.
+    (The two renders run side by side, each into its own folder.)"""
     import signal
     import time
-    out = tmp_path / "out"
-    out.mkdir()
-    stale = out / ".flywheel-staging-999999999-abc"   # no such process
-    stale.mkdir()
-    (stale / "workout.part.mp4").write_bytes(b"x" * 1000)
+    runs = {}
     for sig in (signal.SIGTERM, signal.SIGHUP):
+        out = tmp_path / sig.name
+        out.mkdir()
+        stale = out / ".flywheel-staging-999999999-abc"   # no such process
+        stale.mkdir()
+        (stale / "workout.part.mp4").write_bytes(b"x" * 1000)
         proc = subprocess.Popen([sys.executable, "-m", "flywheel_mj", "render", "--set", "t_end=30",
                                  "--out", str(out)], cwd=tmp_path, stderr=subprocess.PIPE, text=True)
+        runs[sig] = (proc, out, stale)
+    for _proc, out, stale in runs.values():
         deadline = time.time() + 60
         while time.time() < deadline and not any(p.name.startswith(".flywheel-staging-")
                                                  and p != stale for p in out.iterdir()):
             time.sleep(0.05)
-        time.sleep(0.5)
+    time.sleep(0.5)
+    for sig, (proc, _out, _stale) in runs.items():
         proc.send_signal(sig)
+    for sig, (proc, out, _stale) in runs.items():
         err = proc.communicate(timeout=60)[1]
         assert proc.returncode == 128 + sig, err
         assert err.strip().splitlines()[-1] == f"flywheel-mj: stopped by {signal.Signals(sig).name}"
