@@ -39,7 +39,9 @@ echo "   $(basename "$wheel")"
 echo "== installing it with the test extras into a fresh venv"
 "$python" -m venv "$work/venv"
 venv="$work/venv/bin"
-"$venv/python" -m pip install -qq "${wheel}[test,notebook,dask]"
+# (once more after a failure: pip's cache is shared with other installs on the machine)
+"$venv/python" -m pip install -qq "${wheel}[test,notebook,dask]" \
+    || "$venv/python" -m pip install -q "${wheel}[test,notebook,dask]"
 mkdir "$work/run"
 cd "$work/run"   # no checkout on sys.path: not as the current folder, not as `python -m`'s
 site="$("$venv/python" -c 'import pathlib, flywheel_mj; print(pathlib.Path(flywheel_mj.__file__).parent.parent)')"
