@@ -142,7 +142,7 @@ def test_a_seeded_population_of_people_is_reproducible(tmp_path):
         '[device]\nmode = "strap"\ninertia = 0.05\npulley_radius = 0.015\nstrap_length = 0.5\n'
         'handle_mass = 40.0\ndamping = 0.0\nfriction = 0.0\nstrap_stiffness = 2e5\n'
         'strap_damping = 8000.0\n[workout]\ndrive = "person"\nreps = 2\n[simulation]\nt_end = 4.0\n'
-        '[population]\nn = 4\nchunk = 2\n'
+        '[population]\nn = 2\nchunk = 1\n'   # one chunk per worker with 2 workers
         'f_max = {dist = "normal", mean = 2400, std = 300, min = 1500, max = 3500}\n'
         'v_max = {dist = "uniform", low = 2.5, high = 3.5}\n'
         'brake_onset = {dist = "uniform", low = 0.8, high = 1.0}\n'
