@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import math
 import re
+import sys
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -200,18 +203,58 @@ def initial_state(model: mujoco.MjModel, *, omega0: float = 0.0, theta0: float =
     return state
 
 
-@contextlib.contextmanager
+class _WarningRoute:
+    """MuJoCo's warning handler is one per process: while any run captures warnings, one
+    router is installed, which hands each warning to the innermost capture of the thread
+    that raised it (MuJoCo calls the handler on the thread that steps), or, from a thread
+    with no capture, to the handler that was there before (or stderr, for MuJoCo's own).
+    The previous handler is back once the last capture ends."""
+
+    def __init__(self):
+        self.lock = threading.Lock()
+        self.local = threading.local()
+        self.users = 0
+        self.previous = None
+
+    def __call__(self, message: str) -> None:
+        stack = getattr(self.local, "stack", None)
+        if stack:
+            stack[-1].append(message)
+        elif self.previous is not None:
+            self.previous(message)
+        else:
+            print(f"MuJoCo warning: {message}", file=sys.stderr)
+
+    @contextlib.contextmanager
+    def capture(self):
+        messages: list[str] = []
+        with self.lock:
+            if self.users == 0:
+                self.previous = mujoco.get_mju_user_warning()
+                mujoco.set_mju_user_warning(self)
+            self.users += 1
+        stack = self.local.__dict__.setdefault("stack", [])
+        stack.append(messages)
+        try:
+            yield messages
+        finally:
+            stack.pop()
+            with self.lock:
+                self.users -= 1
+                if self.users == 0:
+                    mujoco.set_mju_user_warning(self.previous)
+                    self.previous = None
+
+
+_warnings = _WarningRoute()
+
+
 def captured_warnings():
-    """Collect MuJoCo's warnings in a list for the duration of a run, instead of MuJoCo
-    printing them and appending them to MUJOCO_LOG.TXT in the current directory; the
-    previous handler is restored after. The run reports a warning as `SimulationDiverged`."""
-    messages: list[str] = []
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield messages
-    finally:
-        mujoco.set_mju_user_warning(previous)
+    """Collect the MuJoCo warnings of this thread's run in a list for its duration, instead
+    of MuJoCo printing them and appending them to MUJOCO_LOG.TXT in the current directory
+    (`_WarningRoute`: runs in other threads keep their own). The run reports a warning as
+    `SimulationDiverged`."""
+    return _warnings.capture()
 
 
 #: Largest ω·h at which each integrator keeps an undamped oscillation bounded (RK4's
@@ -400,6 +443,26 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     return states, sensors
 
 
+def constraint_torque(model: mujoco.MjModel, sim: Simulation, states: np.ndarray,
+                      controls: np.ndarray, dof: int) -> np.ndarray:
+    """(N + 1,) MuJoCo's constraint torque on `dof` (``qfrc_constraint``, N m: the joint's
+    Coulomb friction) at each of the run's states, with the input of the step it starts
+    (the last state: the last step's), as `mj_forward` computes it there (the model set
+    for `sim` again, as the run had it): a measurement of the friction the engine applies,
+    independent of the energy accounting."""
+    configure(model, sim)
+    data = mujoco.MjData(model)
+    out = np.empty(len(states))
+    last = len(controls) - 1
+    set_state, forward = mujoco.mj_setState, mujoco.mj_forward
+    for k, state in enumerate(states):
+        set_state(model, data, state, STATE_SPEC)
+        set_state(model, data, controls[min(k, last)], CONTROL_SPEC)
+        forward(model, data)
+        out[k] = data.qfrc_constraint[dof]
+    return out
+
+
 def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:
     ok = np.all(np.isfinite(states), axis=1)
     if not np.all(ok):
@@ -494,14 +557,15 @@ def simulate(device: Device = Device(), profile: Any = None,
         windows = profile.windows() if hasattr(profile, "windows") else ()
     if stepper is not None:
         meta["located_events"] = list(stepper.log)
+    friction = functools.partial(constraint_torque, model, sim, states, controls, lay.hinge_dof)
     if not strap_mode:
         return Trajectory(t=t, theta=theta, omega=omega, tau_user=u, tau_step=applied,
-                          device=device, sim=sim, windows=windows, meta=meta)
+                          device=device, sim=sim, windows=windows, meta=meta, measure_constraint=friction)
     record = lay.strap_record
     tension = sensors[:, lay.sensors[STRAP_TENSION]].copy()
     traj = StrapTrajectory(
         t=t, theta=theta, omega=omega, tau_user=sensors[:, lay.sensors[STRAP_TORQUE]].copy(), device=device,
-        sim=sim, windows=windows, meta=meta, x=qpos[:, lay.handle_qpos].copy(),
+        sim=sim, windows=windows, meta=meta, measure_constraint=friction, x=qpos[:, lay.handle_qpos].copy(),
         v=qvel[:, lay.handle_dof].copy(), force_user=u, force_step=applied,
         tension_step=states[1:, record].copy(), tau_step=states[1:, record + 1].copy(),
         stop_step=states[1:, record + 3].copy(),

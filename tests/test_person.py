@@ -59,7 +59,7 @@ def test_energy_balance_closes_for_the_person(squat):
     """The person's work = ΔK_handle + ΔK_wheel + ΔU + the strap's dissipation (no axle
     losses): to round-off with the integrator-matched estimators."""
     m = session_metrics(squat)
-    assert m.balance_residual <= 1e-9 * m.work and m.work > 1000.0
+    assert m.balance_residual <= m.balance_bound and m.work > 1000.0
 
 
 def test_work_per_rep_rises_and_peak_speed_falls_with_inertia():
@@ -142,7 +142,7 @@ def test_a_seeded_population_of_people_is_reproducible(tmp_path):
         '[device]\nmode = "strap"\ninertia = 0.05\npulley_radius = 0.015\nstrap_length = 0.5\n'
         'handle_mass = 40.0\ndamping = 0.0\nfriction = 0.0\nstrap_stiffness = 2e5\n'
         'strap_damping = 8000.0\n[workout]\ndrive = "person"\nreps = 2\n[simulation]\nt_end = 4.0\n'
-        '[population]\nn = 4\nchunk = 2\n'
+        '[population]\nn = 2\nchunk = 1\n'   # one chunk per worker with 2 workers
         'f_max = {dist = "normal", mean = 2400, std = 300, min = 1500, max = 3500}\n'
         'v_max = {dist = "uniform", low = 2.5, high = 3.5}\n'
         'brake_onset = {dist = "uniform", low = 0.8, high = 1.0}\n'

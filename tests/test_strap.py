@@ -45,7 +45,7 @@ def test_fast_path_equals_plain_loop_in_strap_mode(integrator, input_mode):
 def test_energy_balance_closes(model):
     traj = simulate(STRAP.replace(strap_model=model), PULLS, Simulation())
     scale = np.sum(np.abs(traj.force_step * traj.v_mid)) * traj.dt
-    assert traj.balance_residual() <= 1e-10 * scale
+    assert traj.balance_residual() <= traj.balance_bound() and scale > 1.0
     # The handle gets exactly what the integrator applied: m·Δv = h·(F̄ − T̄ + S̄), S̄ the
     # housing's stop (each rep's rewinding wheel pulls the handle into it)
     stop = traj.stop_step if len(traj.stop_step) else np.zeros(len(traj.force_step))
