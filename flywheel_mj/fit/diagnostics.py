@@ -76,8 +76,8 @@ def lag1(residual: np.ndarray, segment: np.ndarray) -> float:
     """Lag-1 autocorrelation of the residual inside the segments."""
     same = segment[1:] == segment[:-1]
     a, b = residual[1:][same], residual[:-1][same]
-    den = math.sqrt(float(a @ a) * float(b @ b))
-    return float(a @ b / den) if den > 0 else 0.0
+    den = math.sqrt(float(np.sum(a * a)) * float(np.sum(b * b)))
+    return float(np.sum(a * b) / den) if den > 0 else 0.0
 
 
 @dataclass(eq=False)

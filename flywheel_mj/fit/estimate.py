@@ -187,7 +187,7 @@ class Linearised:
 
     @classmethod
     def at(cls, J, r, x, scale, confidence: float, eliminated: int = 0) -> "Linearised":
-        from scipy import stats
+        from scipy import special   # its t quantile; scipy.stats takes ~1 s to import
 
         dof = r.size - x.size - eliminated
         s2 = float(r @ r) / dof
@@ -197,7 +197,7 @@ class Linearised:
         weak = sv < RANK_TOL * sv[0]
         inv = np.where(weak, 0.0, 1.0 / np.where(sv > 0, sv, 1.0)) ** 2
         cov = s2 * (Vt.T * inv) @ Vt * np.outer(D, D)
-        return cls(dof, s2, D, U, sv, Vt, cond, weak, cov, float(stats.t.ppf(0.5 + confidence / 2, dof)))
+        return cls(dof, s2, D, U, sv, Vt, cond, weak, cov, float(special.stdtrit(dof, 0.5 + confidence / 2)))
 
     def null_share(self) -> np.ndarray:
         """(p,): per parameter the length of its unit vector's projection on the null space

@@ -66,10 +66,15 @@ def save_impulse_figure(result, path: str | Path) -> Path:
                             gridspec_kw={"height_ratios": [3, 1.5, 1.5]})
     axs[0].plot(tm, w, "-", color="gray", lw=0.7, label="per-revolution speed (data)")
     dev = fit.device_values()
+    curves_t, curves_w = [], []           # one line for all segments (NaN between them): one artist
     for k, s in enumerate(result.segments):
         tt = np.linspace(0.0, s.t_end - s.t_start, 60)
         _, om = coastdown(tt, inertia=fit.inertia, omega0=float(fit.omega0[k]), **dev)
-        axs[0].plot(s.t_start + tt, om, color="tab:red", lw=1.2, label=f"{fit.law} law" if k == 0 else None)
+        curves_t += [s.t_start + tt, [np.nan]]
+        curves_w += [om, [np.nan]]
+    if curves_t:
+        axs[0].plot(np.concatenate(curves_t), np.concatenate(curves_w), color="tab:red", lw=1.2,
+                    label=f"{fit.law} law")
     axs[0].set_ylabel("ω (rad/s)")
     axs[0].legend(loc="best", fontsize=8)
     axs[1].plot(fit.t, fit.residual * 1e3, ".", ms=1.5, color="tab:blue")

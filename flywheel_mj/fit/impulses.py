@@ -84,7 +84,14 @@ class Impulses:
     def revolution_speed(self):
         """Per-revolution speed: (t_mid s, omega rad/s, i) for each impulse i whose impulse
         one revolution later (count + per_rev, same run) was recorded: ω̄ = 2π/(t_j − t_i)
-        at t_mid = (t_i + t_j)/2, free of magnet-spacing error."""
+        at t_mid = (t_i + t_j)/2, free of magnet-spacing error. Computed once per stream."""
+        cached = self.__dict__.get("_revolution_speed")
+        if cached is None:
+            cached = self._revolution_speed()
+            object.__setattr__(self, "_revolution_speed", cached)
+        return cached
+
+    def _revolution_speed(self):
         j = np.searchsorted(self.count, self.count + self.per_rev)
         ok = j < self.n
         j = np.where(ok, j, 0)
@@ -243,7 +250,7 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
     period p = 2..12 the share R(p) of its variance explained by the mean of each phase
     (count mod p). P is the smallest p with R(p) ≥ 0.8·max R, if that is significant
     (F-test p-value < 1e-9) and R(P) > 0.05."""
-    from scipy import stats
+    from scipy import special   # the F distribution's tail; scipy.stats takes ~1 s to import
     dt = np.diff(t)
     ok = (np.diff(count) == 1) & (np.diff(run) == 0)
     x = np.log(dt)
@@ -266,7 +273,7 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
     P = min(p for p, r in share.items() if r >= 0.8 * top)
     r = share[P]
     F = (r / (P - 1)) / max((1 - r) / (y.size - P), 1e-300)
-    if r <= 0.05 or stats.f.sf(F, P - 1, y.size - P) > 1e-9:
+    if r <= 0.05 or special.fdtrc(P - 1, y.size - P, F) > 1e-9:
         return None
     if per_rev % P:
         raise ParameterError(f"{option} {per_rev} does not fit {source}: the impulse spacing repeats every "
