@@ -428,7 +428,7 @@ def _solve_segments(prob: _Problem, law, w0, th0, scale):
         return z[:p], z[p], z[p + 1]
 
     z = np.vstack([law, w0[None], th0[None]])
-    r = prob.residual_of(*unpack(z), e=e)
+    r = prob.residual_of(z[:p], z[p], z[p + 1], e)
     cost = prob.segment_sums(r * r)
     lam = np.full(S, 1e-3)
     live = np.ones(S, bool)
@@ -453,7 +453,7 @@ def _solve_segments(prob: _Problem, law, w0, th0, scale):
             step = np.linalg.solve(_damped(H, lam[:, None, None])[todo], -g[todo][:, :, None])[:, :, 0]
             trial = z.copy()
             trial[:, todo] = np.maximum(z[:, todo] + step.T * scale[:, todo], lo)
-            r_new = prob.residual_of(*unpack(trial), e=e)
+            r_new = prob.residual_of(trial[:p], trial[p], trial[p + 1], e)
             c_new = prob.segment_sums(r_new * r_new)
             better = todo & (c_new < cost)
             rows = better[prob.seg]
