@@ -35,7 +35,7 @@ def _add_run_options(p: argparse.ArgumentParser, *, default_out: str = "out") ->
 #: parser with ``set_defaults(handler=run)``; ``run(args) -> int`` returns the exit code
 #: and raises ParameterError for bad input. They import their heavy parts inside run.
 COMMAND_MODULES: tuple[str, ...] = ("flywheel_mj.studies.command", "flywheel_mj.fit.command",
-                                     "flywheel_mj.design.command")
+                                     "flywheel_mj.design.command", "flywheel_mj.analyze.command")
 
 
 def build_parser() -> argparse.ArgumentParser:

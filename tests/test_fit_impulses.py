@@ -190,6 +190,8 @@ def _pattern_stream():
     ("t_impulse\n0.1\n0.2\n0.15\n", [], "must increase strictly"),
     ("PATTERN", ["--impulses-per-rev", "3"], "repeats every 4 impulses"),
     ("PATTERN", ["--impulses-per-rev", "2.5"], "whole number"),
+    ("PATTERN", ["--impulses-per-rev", "8"], "the wheel has 4 magnets, not 8"),
+    ("PATTERN", ["--impulses-per-rev", "2"], "must be a multiple of 4"),
     ("PATTERN", ["--impulses-per-rev", "4", "--params", "inertia"], "--inertia"),
     ("0.02\n0.021\n", ["--inertia", None], "give --inertia"),
 ])

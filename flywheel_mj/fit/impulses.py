@@ -30,7 +30,9 @@ Cleaning (`clean`), against the median interval of the 2N + 1 around each one
 Bad input raises ParameterError with one line: an empty file, a line that is not a
 number, a zero or negative interval, times that do not increase, a single impulse,
 or an N that the impulse spacing does not fit (`check_pattern`: the spacing repeats
-every P impulses and P does not divide N).
+every P impulses and P does not divide N, or, for magnets, P < N: hand-placed magnets
+repeat their spacing error once per revolution). With no pattern the count cannot be
+checked, and `count_check` says so.
 """
 
 from __future__ import annotations
@@ -103,7 +105,8 @@ class Impulses:
     def summary(self) -> dict:
         return {"file": self.source, "impulses": self.n, "per_rev": self.per_rev,
                 "missed": len(self.missed), "doubled": len(self.doubled), "pauses": len(self.pauses),
-                "pattern_period": self.pattern_period, "duration_s": float(self.t[-1] - self.t[0]),
+                "pattern_period": self.pattern_period, "count_check": count_check(self),
+                "duration_s": float(self.t[-1] - self.t[0]),
                 **self.notes}
 
 
@@ -263,12 +266,12 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
     total = float(y @ y)
     if total <= 0:
         return None
-    share = {}
-    for p in range(2, 13):
+    def explained(p):
         ph = phase0 % p
         sums = np.bincount(ph, weights=y, minlength=p)
         nums = np.bincount(ph, minlength=p)
-        share[p] = float(np.sum(sums ** 2 / np.maximum(nums, 1)) / total)
+        return float(np.sum(sums ** 2 / np.maximum(nums, 1)) / total)
+    share = {p: explained(p) for p in range(2, 13)}
     top = max(share.values())
     P = min(p for p, r in share.items() if r >= 0.8 * top)
     r = share[P]
@@ -279,7 +282,38 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
         raise ParameterError(f"{option} {per_rev} does not fit {source}: the impulse spacing repeats every "
                              f"{P} impulses ({r:.0%} of its variation), so the impulses per revolution "
                              f"must be a multiple of {P}")
+    if option == "--impulses-per-rev":
+        # hand-placed magnets repeat their spacing error once per revolution: the N-periodic
+        # means must explain significantly more than those of any divisor of N (else the
+        # wheel has fewer magnets), and no multiple of N significantly more than N's (else
+        # more); nested F-tests at the same threshold
+        def better(q, d):
+            rq, rd = explained(q), explained(d)
+            F = ((rq - rd) / (q - d)) / max((1 - rq) / (y.size - q), 1e-300)
+            return rq > rd and special.fdtrc(q - d, y.size - q, F) < 1e-9
+        fewer = [d for d in range(P, per_rev) if per_rev % d == 0 and d % P == 0 and not better(per_rev, d)]
+        if fewer:
+            raise ParameterError(f"{option} {per_rev} does not fit {source}: the impulse spacing repeats every "
+                                 f"{fewer[0]} impulses ({explained(fewer[0]):.0%} of its variation), so the wheel "
+                                 f"has {fewer[0]} magnets, not {per_rev} (use --counts-per-rev for an encoder of "
+                                 "regular slots)")
+        more = [m for m in range(2 * per_rev, 13, per_rev) if better(m, per_rev)]
+        if more:
+            raise ParameterError(f"{option} {per_rev} does not fit {source}: the impulse spacing repeats every "
+                                 f"{more[0]} impulses ({explained(more[0]):.0%} of its variation against "
+                                 f"{explained(per_rev):.0%} for {per_rev}), so the wheel has {more[0]} magnets, "
+                                 f"not {per_rev}")
+        return per_rev
     return P
+
+
+def count_check(imp: "Impulses") -> str:
+    """In words, whether the stream's own spacing pattern confirms its impulses per revolution."""
+    if imp.pattern_period is None:
+        return (f"{imp.option} {imp.per_rev} could not be checked: the impulse spacing shows no pattern "
+                "(evenly placed magnets, or too much timing noise); a wrong count scales every speed")
+    return (f"{imp.option} {imp.per_rev} agrees with the stream: its spacing repeats every "
+            f"{imp.pattern_period} impulses")
 
 
 def load_impulses(path: str | Path, per_rev, *, option: str = "--impulses-per-rev") -> Impulses:
