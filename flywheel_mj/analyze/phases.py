@@ -27,7 +27,9 @@ the lever arm p′(θ) passes 0 (θ_end + π/2 for the anchor, θ_end for the ki
 speed peaks there (the strap's torque changes sign), so each rep's angles are placed with
 its ω maximum at the turnaround. Then x = p(θ), the handle speed v = p′(θ)·ω, the force
 F = τ/p′(θ) (where |p′| is at least a quarter of the drum radius: at the turnaround τ/p′ is
-0/0), the range of motion max x − min x. A rep that turns more before (or after) its
+0/0), the range of motion max x − min x. A yo-yo's wheel reverses between reps: each
+rep starts and ends at rest, so its phases' work takes the kinetic energy there as 0 (not
+that of the first revolution's mean speed, ½·I·π·dω/dt from rest: a large error). A rep that turns more before (or after) its
 turnaround than the strap has wound is refused: that geometry does not fit the stream.
 """
 
@@ -128,12 +130,12 @@ def find_reps(speed: Speed, source: str = "<stream>") -> list[Rep]:
             if inside:
                 reps.append(Rep(int(sel[a]), int(sel[inside[0]]), int(sel[c])))
     rose = bool(reps)
-    if not rose:
-        raise ParameterError(f"impulses {source}: no driven phase: the wheel's speed never rises (a "
-                             "spin-down alone; `flywheel-mj fit` fits its losses)")
     if not fell:
         raise ParameterError(f"impulses {source}: the wheel never slows down: no rep or stroke ends "
                              "(a speed that only rises)")
+    if not rose:
+        raise ParameterError(f"impulses {source}: no driven phase: the wheel's speed never rises (a "
+                             "spin-down alone; `flywheel-mj fit` fits its losses)")
     return reps
 
 
@@ -147,13 +149,17 @@ class PhaseWork:
     peak_power: float
 
 
-def phase_work(speed: Speed, a: int, b: int, inertia: float, losses: Losses, sign: float) -> PhaseWork:
+def phase_work(speed: Speed, a: int, b: int, inertia: float, losses: Losses, sign: float, *,
+               from_rest: bool = False, to_rest: bool = False) -> PhaseWork:
     """The person's work over samples a..b: sign +1 for the driven phase, −1 for the energy
-    taken out of the wheel (module docstring)."""
+    taken out of the wheel (module docstring). from_rest / to_rest: the phase starts / ends
+    with the wheel at rest (a yo-yo's reversal), its kinetic energy there 0 rather than that
+    of the first revolution's mean speed."""
     t, w = speed.t[a:b + 1], speed.omega[a:b + 1]
     loss_power = losses.torque(w) * w
-    work = 0.5 * inertia * (w[-1] ** 2 - w[0] ** 2) + float(np.sum(0.5 * (loss_power[1:] + loss_power[:-1])
-                                                                   * np.diff(t)))
+    w0, w1 = (0.0 if from_rest else w[0]), (0.0 if to_rest else w[-1])
+    work = 0.5 * inertia * (w1 ** 2 - w0 ** 2) + float(np.sum(0.5 * (loss_power[1:] + loss_power[:-1])
+                                                               * np.diff(t)))
     power = inertia * w * speed.domega[a:b + 1] + loss_power
     span = float(t[-1] - t[0])
     return PhaseWork(sign * work, span, sign * work / span if span > 0 else 0.0,
@@ -213,7 +219,7 @@ def strap_rows(speed: Speed, reps, inertia: float, losses: Losses, geometry, per
     pulley geometry (module docstring)."""
     th_turn = turnaround_angle(geometry)
     slack = 2 * math.pi / per_rev + 0.05 * th_turn       # one impulse and 5% of the wound angle
-    r0 = geometry.pulley_radius
+    r0 = geometry.r0
     rows = []
     for n, rep in enumerate(reps):
         sl = slice(rep.start, rep.end + 1)
@@ -230,8 +236,8 @@ def strap_rows(speed: Speed, reps, inertia: float, losses: Losses, geometry, per
         v = dp * w
         lever = np.abs(dp) >= FORCE_LEVER * r0
         force = np.where(lever, tau / np.where(lever, dp, 1.0), np.nan)
-        con = phase_work(speed, rep.start, rep.peak, inertia, losses, 1.0)
-        ecc = phase_work(speed, rep.peak, rep.end, inertia, losses, -1.0)
+        con = phase_work(speed, rep.start, rep.peak, inertia, losses, 1.0, from_rest=True)
+        ecc = phase_work(speed, rep.peak, rep.end, inertia, losses, -1.0, to_rest=True)
         k = rep.peak - rep.start
         t0 = float(speed.t[rep.start])
         nxt = float(speed.t[reps[n + 1].start]) if n + 1 < len(reps) else float(speed.t[rep.end])

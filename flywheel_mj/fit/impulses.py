@@ -291,7 +291,10 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
             rq, rd = explained(q), explained(d)
             F = ((rq - rd) / (q - d)) / max((1 - rq) / (y.size - q), 1e-300)
             return rq > rd and special.fdtrc(q - d, y.size - q, F) < 1e-9
-        fewer = [d for d in range(P, per_rev) if per_rev % d == 0 and d % P == 0 and not better(per_rev, d)]
+        # (fewer: N's means add no significant share to d's, and under 1% of the variation: a
+        # short stream may lack the power to show a small N-periodic part)
+        fewer = [d for d in range(P, per_rev) if per_rev % d == 0 and d % P == 0 and not better(per_rev, d)
+                 and explained(per_rev) - explained(d) < 0.01]
         if fewer:
             raise ParameterError(f"{option} {per_rev} does not fit {source}: the impulse spacing repeats every "
                                  f"{fewer[0]} impulses ({explained(fewer[0]):.0%} of its variation), so the wheel "

@@ -1,0 +1,258 @@
+"""`flywheel-mj analyze` on workouts made by the package, recorded by a sensor with
+magnet-spacing error, timing jitter, missed and doubled impulses (`analyze.synthetic`):
+
+- a rower-like drive run in MuJoCo (`simulate`, rigid mode: sine torque pulses against
+  quadratic drag): every stroke found, none extra, each phase's work within a bound
+  derived from the sensor's sampling (below) of the work `simulate` reports;
+- a person on a yo-yo strap whose strap builds up (`reference.pulley.PulleyGeometry`,
+  thickness t): the wheel's motion given in closed form (the MuJoCo plugin of this
+  geometry is not in the package yet), every rep found, the work and the peak handle
+  speed within their bounds; and the bias of analysing it as if the radius were constant.
+
+Bound on a phase's work. The analysis takes W = ½I(ω̄_b² − ω̄_a²) + ∫τ_loss·ω̄ dt with ω̄ the
+per-revolution speed. ω̄ = 2π/Δt over a window of one revolution (T = 2π/ω s) differs
+from ω at the window's middle by (i) the curvature, |ω''|·T²/24 (the mean of a parabola
+over a window of T about its centre) and at a peak, where the middle is off the peak by
+at most one impulse spacing T/N, another ½|ω''|(T/N)², and (ii) the jitter, ω·√2·σ/T
+for σ the timing noise (taken at 4σ). The kinetic-energy term is then off by at most
+I·ω·δω at each end; the loss integral by ∫|∂τ_loss·ω/∂ω|·δω dt.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from flywheel_mj import cli
+from flywheel_mj.analyze.phases import Losses, analyze, stream_speed, turnaround_angle
+from flywheel_mj.analyze.synthetic import impulse_times
+from flywheel_mj.fit.impulses import make_impulses
+from flywheel_mj.params import ParameterError
+from flywheel_mj.reference.pulley import PulleyGeometry
+
+N = 4
+MAGNETS = np.array([0.0, 0.02, 0.01, -0.015])      # rad, spacing error
+JITTER = 20e-6                                      # s, 1 σ
+
+
+def _delta_omega(w, d2w, per_rev, jitter):
+    """The bound on |ω̄ − ω| of the module docstring, rad/s."""
+    T = 2 * math.pi / w
+    return np.abs(d2w) * (T * T / 24 + 0.5 * (T / per_rev) ** 2) + 4 * w * math.sqrt(2) * jitter / T
+
+
+# ---------------------------------------------------------------- rower in MuJoCo
+
+@pytest.fixture(scope="module")
+def rower():
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.params import Device, Simulation
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    dev = Device(inertia=0.1, damping=0.0, friction=0.0, drag=1e-4)
+    strokes = 8
+    starts = tuple(2.0 * k for k in range(strokes))
+    profile = PulseTrain(SinePulse(9.0, 0.8), starts)
+    traj = simulate(dev, profile, Simulation(dt=1e-3, t_end=2.0 * strokes, omega0=90.0))
+    return dev, traj, starts
+
+
+def test_every_stroke_found_and_its_work_within_the_derived_bound(rower):
+    dev, traj, starts = rower
+    t = impulse_times(traj.t, traj.theta, traj.omega, N, magnets=MAGNETS, jitter=JITTER, seed=3,
+                      missed=(200, 900), doubled=(400, 1100))
+    imp = make_impulses(t, N)
+    assert len(imp.missed) == 2 and len(imp.doubled) == 2
+    res = analyze(imp, inertia=dev.inertia, losses=Losses(drag=dev.drag))
+    assert len(res.rows) == len(starts)                         # every stroke, none extra
+    for row, s in zip(res.rows, starts):                        # each starts in its own drive
+        assert s - 0.1 <= row["t_start_s"] <= s + 0.8
+    sp = res.speed
+    # simulate's user work over the analysis's own phase times, and the bound on the difference
+    cum = np.concatenate(([0.0], np.cumsum(traj.P[:-1] * np.diff(traj.t))))
+    d2w = np.gradient(np.gradient(traj.omega, traj.t), traj.t)
+    for row, rep in zip(res.rows, res.reps):
+        for (a, b), key, sign in (((rep.start, rep.peak), "drive_work_J", 1.0),
+                                  ((rep.peak, rep.end), "recovery_work_J", -1.0)):
+            ta, tb = sp.t[a], sp.t[b]
+            truth = sign * (np.interp(tb, traj.t, cum) - np.interp(ta, traj.t, cum))
+            near = [np.abs(traj.t - x) < 2 * math.pi / sp.omega[i] for x, i in ((ta, a), (tb, b))]
+            dw = [_delta_omega(sp.omega[i], np.max(np.abs(d2w[m])), N, JITTER) for i, m in zip((a, b), near)]
+            ke = dev.inertia * (sp.omega[a] * dw[0] + sp.omega[b] * dw[1])
+            loss = 3 * dev.drag * np.max(sp.omega[a:b + 1]) ** 2 * max(dw) * (tb - ta)
+            # the trapezoid on samples T/N apart: (T/N)²/12 · |d²(kω³)/dt²| · span, |ω'|² term dominant
+            quad = (2 * math.pi / N / sp.omega[a]) ** 2 / 12 * 6 * dev.drag * np.max(sp.omega) \
+                * np.max(np.gradient(traj.omega, traj.t)) ** 2 * (tb - ta)
+            assert abs(row[key] - truth) <= ke + loss + quad, (key, row[key], truth, ke + loss + quad)
+
+
+def test_drag_factor_per_recovery_is_the_drag(rower):
+    dev, traj, _ = rower
+    t = impulse_times(traj.t, traj.theta, traj.omega, N, magnets=MAGNETS, jitter=JITTER, seed=4)
+    res = analyze(make_impulses(t, N), inertia=dev.inertia, losses=Losses(drag=dev.drag))
+    df = np.array([r["drag_factor"] for r in res.rows[:-1]])
+    # 1/ω̄ against t is linear under drag alone; jitter of σ over ~25 revolutions scatters the
+    # slope by ~√12·σ/(T·span) relative: under 0.5% here; 2% allows the trimmed ends
+    assert np.all(np.abs(df / (dev.drag * 1e6) - 1) < 0.02), df
+
+
+# ---------------------------------------------------------------- yo-yo strap that builds up
+
+GEOM = PulleyGeometry.build(pulley_radius=0.02, strap_length=1.2, strap_thickness=0.0015)
+INERTIA, LOSS = 0.03, Losses(damping=2e-3)
+REPS, REP_S = 5, 2.0
+
+
+def yoyo_motion(geom, reps=REPS, period=REP_S, dt=2e-4):
+    """The sensor's (unsigned) wheel angle over `reps` reps: each from rest at home through
+    the turnaround θ_turn (the handle farthest) to the strap rewound, φ = θ_turn(1 − cos πu/T)
+    within the rep, T = period; the wheel reverses between reps."""
+    th_turn = turnaround_angle(geom)
+    u = np.arange(0.0, period, dt)
+    phi = th_turn * (1 - np.cos(math.pi * u / period))
+    w = th_turn * math.pi / period * np.sin(math.pi * u / period)
+    t = np.concatenate([k * period + u for k in range(reps)] + [[reps * period]])
+    ang = np.concatenate([2 * th_turn * k + phi for k in range(reps)] + [[2 * th_turn * reps]])
+    om = np.concatenate([w] * reps + [[0.0]])
+    return t, ang, om, th_turn
+
+
+def _strap_stream(seed=5):
+    t, ang, om, th_turn = yoyo_motion(GEOM)
+    return impulse_times(t, ang, om, N, magnets=MAGNETS, jitter=JITTER, seed=seed, missed=(100,),
+                         doubled=(150,)), (t, ang, om, th_turn)
+
+
+def test_every_rep_found_with_its_work_and_handle_speed_within_the_bound():
+    times, (t, ang, om, th_turn) = _strap_stream()
+    res = analyze(make_impulses(times, N), inertia=INERTIA, losses=LOSS, geometry=GEOM)
+    assert len(res.rows) == REPS
+    k = t < REP_S                                           # one rep's truth (all reps alike)
+    half = k & (t <= REP_S / 2)
+    wpk = float(np.max(om))
+    loss_con = float(np.trapezoid(LOSS.torque(om[half]) * om[half], t[half]))
+    loss_ecc = float(np.trapezoid(LOSS.torque(om[k & ~half]) * om[k & ~half], t[k & ~half]))
+    con_true, ecc_true = 0.5 * INERTIA * wpk ** 2 + loss_con, 0.5 * INERTIA * wpk ** 2 - loss_ecc
+    theta = ang[k]
+    v_true = float(np.max(np.abs(GEOM.payout(theta)[1] * om[k])))
+    d2w = wpk * (math.pi / REP_S) ** 2                      # |ω''| at the peak
+    dw = _delta_omega(wpk, d2w, N, JITTER)
+    # the loss integral on ω̄ samples, off by b·2ω·δω over the phase, and by its ends
+    # missing the first and last revolution near rest: b·ω·2π at most each
+    bound = INERTIA * wpk * dw + LOSS.damping * (2 * wpk * dw * REP_S / 2 + 4 * math.pi * wpk)
+    for row in res.rows:
+        assert abs(row["con_work"] - con_true) <= bound, (row["con_work"], con_true, bound)
+        assert abs(row["ecc_work"] - ecc_true) <= bound, (row["ecc_work"], ecc_true, bound)
+        # speed: R·δω; the angles placed from the ω̄ peak sample, within one impulse spacing
+        # (2π/N) of the true turnaround, so p′ off by |p″|·2π/N, |p″| ≤ max(κ, r0); and the
+        # largest sample within half a sample spacing Δt = T/N of the true peak of v, which
+        # moves at |dv/dt| ≤ R·|ω'| + |p″|·ω²
+        R_max, p2 = GEOM.wound_radius, max(GEOM.kappa, GEOM.r0)
+        dt_s = 2 * math.pi / N / wpk * 4            # the samples are sparser below the peak speed
+        dvdt = R_max * wpk * math.pi / REP_S + p2 * wpk ** 2
+        vb = R_max * dw + wpk * p2 * 2 * math.pi / N + dvdt * dt_s / 2
+        assert abs(row["peak_handle_speed"] - v_true) <= vb, (row["peak_handle_speed"], v_true, vb)
+        # the range misses the first half revolution near home (the first window's middle)
+        lost = float(GEOM.payout(2 * math.pi * (1 + 1 / N))[0])
+        assert GEOM.farthest - lost - 1e-9 <= row["range_of_motion"] <= GEOM.farthest + 1e-9
+
+
+def test_constant_radius_bias_of_a_strap_that_builds_up():
+    """The strap builds up from r0 to R_w: read with a constant radius r0 (the plain drum of
+    the same strap length, wound over L/r0), the handle's speed r0·ω is too low by r0/R(θ)
+    where the speed peaks, the force τ/r0 too high by R/r0, and the power τ·ω, which needs no
+    geometry, is the same (doi:10.3390/app112210541 reports this error of rotary sensors on
+    conical and strap-wound devices)."""
+    times, (t, ang, om, th_turn) = _strap_stream()
+    plain = PulleyGeometry.build(pulley_radius=GEOM.r0, strap_length=GEOM.length)
+    assert plain.theta_end > GEOM.theta_end            # the plain drum winds the strap over more turns
+    imp = make_impulses(times, N)
+    right = analyze(imp, inertia=INERTIA, losses=LOSS, geometry=GEOM)
+    const = analyze(imp, inertia=INERTIA, losses=LOSS, geometry=plain)
+    for a, b in zip(right.rows, const.rows):
+        assert a["con_work"] == b["con_work"] and a["con_peak_power"] == b["con_peak_power"]
+        ratio = b["peak_handle_speed"] / a["peak_handle_speed"]
+        # the peak speed is where R·ω peaks: at the turnaround's side of the drum, R near R_w
+        # r0·ω against R·ω near the drum's end (R ≈ R_w), where ω is near its peak: about
+        # r0/R_w, and not below it by more than ω's change there (10% allowed)
+        assert 0.9 * GEOM.r0 / GEOM.wound_radius < ratio < 1.0
+        assert b["con_peak_force"] > a["con_peak_force"]
+        assert b["range_of_motion"] < a["range_of_motion"]      # r0 over fewer turns than wound
+
+
+# ---------------------------------------------------------------- bad input
+
+@pytest.fixture
+def stream_file(tmp_path):
+    times, _ = _strap_stream()
+    path = tmp_path / "yoyo.txt"
+    path.write_text("\n".join(f"{d:.9f}" for d in np.diff(times)) + "\n")
+    return path
+
+
+def _spin_down(path):
+    from flywheel_mj.reference import coastdown
+    tt = np.linspace(0, 30, 30001)
+    th, w = coastdown(tt, inertia=0.1, damping=0.0, friction=0.0, drag=1e-4, omega0=100.0)
+    times = impulse_times(tt, th, w, N)
+    path.write_text("\n".join(f"{d:.9f}" for d in np.diff(times)) + "\n")
+
+
+def _spin_up(path):
+    tt = np.linspace(0, 20, 20001)
+    th, w = 5 * tt + 2.0 * tt ** 2, 5 + 4.0 * tt
+    times = impulse_times(tt, th, w, N)
+    path.write_text("\n".join(f"{d:.9f}" for d in np.diff(times)) + "\n")
+
+
+@pytest.mark.parametrize("case,argv,needle", [
+    ("empty", [], "empty file"),
+    ("spin-down", [], "no driven phase"),
+    ("spin-up", [], "never slows down"),
+    ("stream", ["--inertia", "0"], "--inertia must be > 0"),
+    ("stream", ["--inertia", "-1"], "--inertia must be > 0"),
+    ("stream", ["--set", "mode=strap", "--set", "strap_length=0.3", "--set", "pulley_radius=0.02"],
+     "pulley geometry does not fit rep 1"),
+    ("stream", ["--impulses-per-rev", "8"], "the wheel has 4 magnets, not 8"),
+])
+def test_bad_input_exits_2_with_one_line_and_writes_nothing(tmp_path, capsys, stream_file, case, argv, needle):
+    path = stream_file
+    if case == "empty":
+        path = tmp_path / "empty.txt"
+        path.write_text("")
+    elif case == "spin-down":
+        path = tmp_path / "spin.txt"
+        _spin_down(path)
+    elif case == "spin-up":
+        path = tmp_path / "up.txt"
+        _spin_up(path)
+    out = tmp_path / "out"
+    args = ["analyze", str(path), "--out", str(out), "--set", "damping=0.002"]
+    if "--impulses-per-rev" not in argv:
+        args += ["--impulses-per-rev", str(N)]
+    if "--inertia" not in argv:
+        args += ["--inertia", str(INERTIA)]
+    assert cli.main(args + argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("flywheel-mj: error:") and needle in err, err
+    assert not out.exists()
+
+
+def test_the_command_writes_reps_summary_and_figure(tmp_path, capsys, stream_file):
+    import json
+    out = tmp_path / "out"
+    geo = ["--set", "mode=strap", "--set", f"strap_length={GEOM.length}", "--set",
+           f"pulley_radius={GEOM.r0}", "--set", f"strap_thickness={(GEOM.kappa * 2 * math.pi)}"]
+    assert cli.main(["analyze", str(stream_file), "--impulses-per-rev", str(N), "--inertia", str(INERTIA),
+                     "--set", "damping=0.002", "--out", str(out)] + geo) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["kind"] == "strap" and s["reps_found"] == REPS and "agrees with the stream" in s["count_check"]
+    head = (out / "reps.csv").read_text().splitlines()[0].split(",")
+    for name in ("con_mean_power", "ecc_peak_power", "ecc_con_ratio", "peak_handle_speed", "range_of_motion",
+                 "con_peak_force"):
+        assert name in head
+    assert (out / "analyze.png").stat().st_size > 0
+
+
+def test_stream_speed_needs_a_revolution():
+    with pytest.raises(ParameterError, match="less than one revolution"):
+        stream_speed(make_impulses(np.arange(3) * 0.01, N))
