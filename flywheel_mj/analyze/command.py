@@ -58,21 +58,13 @@ def register(subparsers) -> None:
     p.set_defaults(handler=run)
 
 
-def analysis_needs(n_impulses: int) -> dict:
-    """Time (s) and memory (bytes) of an analysis of n impulses, with the loss fit: linear
-    in n (measured on this machine: 63,000 impulses, 6 laws fitted: ~6 s CPU and ~400 MB
-    peak above the base, rounded up)."""
-    return {"seconds": 1.0 + 1.2e-4 * n_impulses, "memory": 1.0e4 * n_impulses}
-
-
 def _losses_given(args, tables) -> bool:
     return any(k in tables.get("device", {}) for k in _LOSS_KEYS)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..budget import BASE_BYTES, LONG_RUN_S, memory_limit
     from ..config import build_config, config_tables
-    from ..errors import warn
+    from ..fit.command import check_impulse_size
     from ..fit.impulses import count_check, load_impulses
     from ..outputs import staged_outputs, write_json
     from ..progress import bar
@@ -87,17 +79,7 @@ def run(args: argparse.Namespace) -> int:
     device = build_config(tables).device
     option = "--impulses-per-rev" if args.impulses_per_rev is not None else "--counts-per-rev"
     per_rev = args.impulses_per_rev if args.impulses_per_rev is not None else args.counts_per_rev
-    try:
-        n_lines = sum(1 for _ in open(args.data, "rb"))
-    except OSError:
-        n_lines = 0                       # load_impulses names the problem
-    need = analysis_needs(n_lines)
-    if BASE_BYTES + need["memory"] > memory_limit():
-        raise ParameterError(f"analyze: {args.data} has {n_lines} impulses: the analysis needs about "
-                             f"{(BASE_BYTES + need['memory']) / 1e9:.3g} GB of memory, more than is available "
-                             "(analyse a part of the stream or set FLYWHEEL_MJ_MEMORY_LIMIT)")
-    if need["seconds"] > LONG_RUN_S:
-        warn(f"this analysis will take about {need['seconds'] / 60:.0f} min ({n_lines} impulses)")
+    check_impulse_size(args.data, "analysis")
     progress = bar(len(STEPS), "step", desc="analyze")
 
     def step(k):
@@ -190,13 +172,15 @@ def save_figure(result, path: Path, name: str) -> Path:
     fig, axs = plt.subplots(2, 1, figsize=(10, 6.5), constrained_layout=True,
                             gridspec_kw={"height_ratios": [3, 2]})
     axs[0].plot(sp.t, sp.omega, color="k", lw=0.7, label="per-revolution speed")
-    first = True
+    drive = np.zeros(sp.t.size, bool)          # one shaded artist per phase kind, not one per rep
+    other = np.zeros(sp.t.size, bool)
     for rep in result.reps:
-        axs[0].axvspan(sp.t[rep.start], sp.t[rep.peak], color="tab:orange", alpha=0.25, lw=0,
-                       label=("drive" if result.kind == "ergometer" else "concentric") if first else None)
-        axs[0].axvspan(sp.t[rep.peak], sp.t[rep.end], color="tab:blue", alpha=0.12, lw=0,
-                       label=("recovery" if result.kind == "ergometer" else "eccentric") if first else None)
-        first = False
+        drive[rep.start:rep.peak + 1] = True
+        other[rep.peak:rep.end + 1] = True
+    names = ("drive", "recovery") if result.kind == "ergometer" else ("concentric", "eccentric")
+    for mask, color, alpha, label in ((drive, "tab:orange", 0.25, names[0]), (other, "tab:blue", 0.12, names[1])):
+        axs[0].fill_between(sp.t, 0, 1, where=mask, color=color, alpha=alpha, lw=0, label=label,
+                            transform=axs[0].get_xaxis_transform())
     axs[0].set_xlabel("t (s)")
     axs[0].set_ylabel("ω (rad/s)")
     axs[0].legend(loc="best", fontsize=8)

@@ -273,6 +273,42 @@ def _write_text(target: Path, text: str) -> None:
         raise ParameterError(f"--write-config: cannot write {target} ({err.strerror or err})") from None
 
 
+#: An impulse fit's cost per impulse of the stream, linear in its length (measured here on
+#: 63,000 impulses, six laws and the per-segment fits: 6.0 s CPU and a peak RSS of 120 MB,
+#: about 40 MB of it above the imports; rounded up) and a fixed part (imports, figure).
+IMPULSE_SECONDS = {"per_impulse": 1.0e-4, "fixed": 2.0}
+IMPULSE_BYTES = {"per_impulse": 1000.0, "fixed": 0.0}
+
+
+def impulse_fit_needs(n_impulses: int) -> dict:
+    """Time (s, on one core) and memory (bytes above the process's base) of a fit of
+    n_impulses impulses (`IMPULSE_SECONDS`, `IMPULSE_BYTES`)."""
+    return {"impulses": int(n_impulses),
+            "seconds": IMPULSE_SECONDS["fixed"] + IMPULSE_SECONDS["per_impulse"] * n_impulses,
+            "memory": IMPULSE_BYTES["fixed"] + IMPULSE_BYTES["per_impulse"] * n_impulses}
+
+
+def check_impulse_size(path, what: str = "fit") -> dict:
+    """Before reading an impulse file: its line count, the fit's estimate; refuse
+    (ParameterError) one that would not fit in memory, warn before one over `LONG_RUN_S`."""
+    from ..budget import BASE_BYTES, LONG_RUN_S, memory_limit
+    try:
+        with open(path, "rb") as f:
+            n = sum(1 for _ in f)
+    except OSError:
+        n = 0                                 # the reader names the problem
+    need = impulse_fit_needs(n)
+    limit = memory_limit()
+    if BASE_BYTES + need["memory"] > limit:
+        raise ParameterError(f"{what}: {path} has about {n} impulses: this needs about "
+                             f"{(BASE_BYTES + need['memory']) / 1e9:.3g} GB of memory, more than the "
+                             f"{limit / 1e9:.3g} GB available: take a part of the stream or set "
+                             "FLYWHEEL_MJ_MEMORY_LIMIT")
+    if need["seconds"] > LONG_RUN_S:
+        warn(f"this {what} will take about {need['seconds'] / 60:.0f} min ({n} impulses)")
+    return need
+
+
 def run_impulses(args: argparse.Namespace, base) -> int:
     """``fit --impulses-per-rev N`` / ``--counts-per-rev N``: the loss law from an impulse stream."""
     from ..config import RunConfig, to_toml
@@ -300,6 +336,7 @@ def run_impulses(args: argparse.Namespace, base) -> int:
         raise ParameterError(f"{option}: give --inertia (kg m^2): a spin-down fixes only b/I, k/I and tau_c/I "
                              "(see the README for how to measure I)")
     device = base.device.replace(**({"inertia": args.inertia} if args.inertia is not None else {}))
+    check_impulse_size(args.data)
     imp = load_impulses(args.data, per_rev, option=option)
     result = fit_impulses(imp, inertia=device.inertia, law=args.drag_law, confidence=args.confidence)
     fitted = device.replace(**result.device_values())
