@@ -11,7 +11,8 @@ by the noise threshold). A rep (a stroke) runs from a minimum to the next minimu
 maximum splits it into the driven phase (the pull, the drive: ω rising) and the other
 (the eccentric phase of a yo-yo device, braked by the person through the rewinding strap;
 a rower's recovery, the wheel running against its losses). A pause (`Impulses.run`) ends a
-rep too.
+rep too. A driven phase shorter than `MIN_DRIVE_REV` revolutions is a bump of the speed
+inside the other phase, not a rep: it is joined to the rep before it.
 
 Work and power. The person's torque on the wheel is τ = I·dω/dt + τ_loss(ω), τ_loss =
 b·ω + k·ω² + τ_c (the loss law, ω ≥ 0 as a sensor without direction sees it); power P =
@@ -46,6 +47,8 @@ from ..fit.segments import turning_points
 
 #: Lever arms below this fraction of the drum radius give no force (τ/p′ is 0/0 there).
 FORCE_LEVER = 0.25
+#: A driven phase must turn the wheel this many revolutions to count (`_merge_short_drives`).
+MIN_DRIVE_REV = 2.0
 #: Revolutions left out at each end of a recovery for its drag factor (the drive's end and
 #: the next drive's start blur the revolution windows there).
 RECOVERY_TRIM_REV = 1.0
@@ -129,6 +132,7 @@ def find_reps(speed: Speed, source: str = "<stream>") -> list[Rep]:
             inside = [m for m in maxima if a < m < c]
             if inside:
                 reps.append(Rep(int(sel[a]), int(sel[inside[0]]), int(sel[c])))
+    reps = _merge_short_drives(reps, speed)
     rose = bool(reps)
     if not fell:
         raise ParameterError(f"impulses {source}: the wheel never slows down: no rep or stroke ends "
@@ -137,6 +141,22 @@ def find_reps(speed: Speed, source: str = "<stream>") -> list[Rep]:
         raise ParameterError(f"impulses {source}: no driven phase: the wheel's speed never rises (a "
                              "spin-down alone; `flywheel-mj fit` fits its losses)")
     return reps
+
+
+def _merge_short_drives(reps: list[Rep], speed: Speed) -> list[Rep]:
+    """A driven phase over less than `MIN_DRIVE_REV` revolutions is a bump in the other phase
+    (the per-revolution speed cannot resolve a drive shorter than its window): the rep is
+    joined to the one before it (its end becomes that rep's end), or dropped when first."""
+    out: list[Rep] = []
+    for rep in reps:
+        turned = speed.angle[rep.peak] - speed.angle[rep.start]
+        same_run = bool(out) and speed.run[out[-1].end] == speed.run[rep.start] and out[-1].end == rep.start
+        if turned < MIN_DRIVE_REV * 2 * math.pi:
+            if same_run:
+                out[-1] = Rep(out[-1].start, out[-1].peak, rep.end)
+            continue
+        out.append(rep)
+    return out
 
 
 @dataclass
