@@ -218,3 +218,43 @@ def test_make_impulses_refuses_non_increasing_times():
     with pytest.raises(ParameterError, match="increase strictly"):
         make_impulses([0.0, 0.1, 0.1, 0.2], 1)
     assert math.isfinite(make_impulses(np.arange(10) * 0.1, 1).t[-1])
+
+
+@pytest.mark.parametrize("loss", [dict(damping=0.004), dict(drag=1.5e-4), dict(damping=0.004, friction=0.05),
+                                  dict(drag=1.5e-4, friction=0.05), dict(damping=0.004, drag=1.5e-4, friction=0.05),
+                                  dict(damping=0.004, friction=2.0)])
+def test_every_segments_coast_down_in_one_pass_equals_the_loop(loss):
+    """`coast_angle` (all segments at once) against `reference.coastdown` segment by
+    segment: the same closed forms, so equal to round-off (1e-12 relative to the angles);
+    the last case stops within its span (held at the stop)."""
+    from flywheel_mj.fit.laws import coast_angle
+    rng = np.random.default_rng(1)
+    w0 = rng.uniform(5.0, 120.0, 7)
+    taus = [np.sort(rng.uniform(0.0, 3.0, 40)) for _ in w0]
+    seg = np.concatenate([np.full(t.size, k) for k, t in enumerate(taus)])
+    full = {"damping": 0.0, "drag": 0.0, "friction": 0.0, **loss}
+    got = coast_angle(np.concatenate(taus), seg, w0, inertia=INERTIA, **full)
+    want = np.concatenate([coastdown(t, inertia=INERTIA, omega0=w, **full)[0] for t, w in zip(taus, w0)])
+    assert np.max(np.abs(got - want)) <= 1e-12 * np.max(np.abs(want))
+    per_seg = coast_angle(np.concatenate(taus), seg, w0, inertia=INERTIA,
+                          **{k: np.full(w0.size, v) for k, v in full.items()})
+    assert np.array_equal(per_seg, got)
+
+
+def test_block_arrow_solve_equals_the_dense_solve():
+    """`schur_solve` (each segment's unknowns eliminated first) against numpy's dense solve of
+    the same symmetric positive definite system: equal to round-off."""
+    from flywheel_mj.fit.laws import schur_solve
+    rng = np.random.default_rng(2)
+    S, q, g, m = 9, 2, 5, 3
+    J = rng.normal(size=(200, S * q + g))
+    seg = rng.integers(0, S, 200)
+    for k in range(S):                                    # each local column lives on its segment's rows
+        J[seg != k, k * q:(k + 1) * q] = 0.0
+    H = J.T @ J
+    b = rng.normal(size=(S * q + g, m))
+    HLL = np.stack([H[k * q:(k + 1) * q, k * q:(k + 1) * q] for k in range(S)])
+    HLG = np.stack([H[k * q:(k + 1) * q, S * q:] for k in range(S)])
+    xL, xG = schur_solve(HLL, HLG, H[S * q:, S * q:], b[:S * q].reshape(S, q, m), b[S * q:])
+    x = np.linalg.solve(H, b)
+    assert np.allclose(np.concatenate([xL.reshape(S * q, m), xG]), x, rtol=1e-10, atol=1e-12)
