@@ -172,25 +172,24 @@ def save_figure(result, path: Path, name: str) -> Path:
     fig, axs = plt.subplots(2, 1, figsize=(10, 6.5), constrained_layout=True,
                             gridspec_kw={"height_ratios": [3, 2]})
     axs[0].plot(sp.t, sp.omega, color="k", lw=0.7, label="per-revolution speed")
-    drive = np.zeros(sp.t.size, bool)          # one shaded artist per phase kind, not one per rep
-    other = np.zeros(sp.t.size, bool)
-    for rep in result.reps:
-        drive[rep.start:rep.peak + 1] = True
-        other[rep.peak:rep.end + 1] = True
     names = ("drive", "recovery") if result.kind == "ergometer" else ("concentric", "eccentric")
-    for mask, color, alpha, label in ((drive, "tab:orange", 0.25, names[0]), (other, "tab:blue", 0.12, names[1])):
-        axs[0].fill_between(sp.t, 0, 1, where=mask, color=color, alpha=alpha, lw=0, label=label,
-                            transform=axs[0].get_xaxis_transform())
+    spans = [[(sp.t[r.start], sp.t[r.peak] - sp.t[r.start]) for r in result.reps],
+             [(sp.t[r.peak], sp.t[r.end] - sp.t[r.peak]) for r in result.reps]]
+    for part, color, alpha, label in zip(spans, ("tab:orange", "tab:blue"), (0.25, 0.12), names):
+        # one collection per phase kind (an artist per rep makes a long session slow to draw)
+        axs[0].broken_barh(part, (0, 1), facecolors=color, alpha=alpha, lw=0, label=label,
+                           transform=axs[0].get_xaxis_transform())
     axs[0].set_xlabel("t (s)")
     axs[0].set_ylabel("ω (rad/s)")
-    axs[0].legend(loc="best", fontsize=8)
+    axs[0].legend(loc="upper right", fontsize=8)  # "best" scans every point: slow on long streams
     keys = (("drive_work_J", "recovery_work_J") if result.kind == "ergometer" else ("con_work", "ecc_work"))
     n = np.arange(1, len(result.rows) + 1)
+    width = max(1.0, 300.0 / max(len(n), 1))           # bar width in points, thinner for many reps
     for off, k, c in ((-0.2, keys[0], "tab:orange"), (0.2, keys[1], "tab:blue")):
-        axs[1].bar(n + off, [r[k] for r in result.rows], width=0.4, color=c, label=k)
+        axs[1].vlines(n + off, 0.0, [r[k] for r in result.rows], colors=c, lw=min(width, 8.0), label=k)
     axs[1].set_xlabel("stroke" if result.kind == "ergometer" else "rep")
     axs[1].set_ylabel("work (J)")
-    axs[1].legend(fontsize=8)
+    axs[1].legend(loc="upper right", fontsize=8)
     for ax in axs:
         ax.grid(alpha=0.3)
     fig.suptitle(f"{name}: {len(result.rows)} {'strokes' if result.kind == 'ergometer' else 'reps'}", fontsize=9)

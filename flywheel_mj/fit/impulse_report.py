@@ -76,7 +76,7 @@ def save_impulse_figure(result, path: str | Path) -> Path:
         axs[0].plot(np.concatenate(curves_t), np.concatenate(curves_w), color="tab:red", lw=1.2,
                     label=f"{fit.law} law")
     axs[0].set_ylabel("ω (rad/s)")
-    axs[0].legend(loc="best", fontsize=8)
+    axs[0].legend(loc="upper right", fontsize=8)  # "best" scans every point: slow on long streams
     axs[1].plot(fit.t, fit.residual * 1e3, ".", ms=1.5, color="tab:blue")
     axs[1].axhline(0.0, color="k", lw=0.8)
     axs[1].set_ylabel("timing residual (ms)")
@@ -142,7 +142,7 @@ def save_replay_figure(result, device, path: str | Path) -> dict:
     axs[0].plot(tm[sel] - s.t_start, w[sel], ".", ms=3, color="gray", label="data (per revolution)")
     axs[0].plot(traj.t, traj.omega, color="tab:red", lw=1.2, label="MuJoCo replay of the fit")
     axs[0].set_ylabel("ω (rad/s)")
-    axs[0].legend(loc="best", fontsize=8)
+    axs[0].legend(loc="upper right", fontsize=8)  # "best" scans every point: slow on long streams
     axs[1].plot(tau, th_mj - angle, ".", ms=2, color="tab:red", label="MuJoCo − data")
     axs[1].plot(tau, th_ode - angle, "-", lw=0.8, color="k", label="ODE − data")
     axs[1].set_ylabel("θ error (rad)")
