@@ -1,6 +1,7 @@
 """Time of `flywheel-mj fit --impulses-per-rev` and `flywheel-mj analyze` on whole sessions.
 
-Streams: a synthetic 2000 m-like session of ~63,000 impulses made by the package
+Streams: a synthetic 2000 m-like session of ~63,000 impulses made by the package, and the
+same session at a quarter and a half of its strokes (the time should scale with the length)
 (`flywheel_mj.analyze.synthetic.rowing_session`: 234 strokes, 6 magnets with spacing
 error, 20 µs jitter, two missed and two doubled impulses; the issue's
 Concept2_RowErg_Session_2000meters.csv is not among the stored recordings), and the
@@ -31,12 +32,13 @@ ROOT = Path(__file__).resolve().parents[1]
 MAGNETS = (0.0, 0.01, -0.008, 0.004, 0.012, -0.005)
 
 
-def synthetic_stream(path: Path) -> tuple[int, float, float]:
+def synthetic_stream(path: Path, strokes: int = 234) -> tuple[int, float, float]:
     """Write the synthetic session's intervals; (impulses per rev, inertia, duration s)."""
     from flywheel_mj.analyze.synthetic import impulse_times, rowing_session
-    s = rowing_session(234, torque=5.0, seed=1)
+    s = rowing_session(strokes, torque=5.0, seed=1)
+    scale = strokes / 234
     t = impulse_times(s.t, s.theta, s.omega, 6, magnets=MAGNETS, jitter=2e-5, seed=2,
-                      missed=(1000, 30000), doubled=(5000, 40000))
+                      missed=(int(1000 * scale), int(30000 * scale)), doubled=(int(5000 * scale), int(40000 * scale)))
     np.savetxt(path, np.diff(t), fmt="%.9f")
     return 6, s.inertia, float(t[-1] - t[0])
 
@@ -65,9 +67,10 @@ def main(argv=None) -> int:
     from flywheel_mj.fit.impulses import read_impulse_times
     tmp = Path(tempfile.mkdtemp(prefix="bench_fit_"))
     streams = []
-    path = tmp / "synthetic_2000m.csv"
-    n, inertia, span = synthetic_stream(path)
-    streams.append(("synthetic 2000 m session", path, n, inertia, span))
+    for strokes in (234 // 4, 234 // 2, 234):          # the same session at 1/4, 1/2 and full length
+        path = tmp / f"synthetic_{strokes}_strokes.csv"
+        n, inertia, span = synthetic_stream(path, strokes)
+        streams.append((f"synthetic session, {strokes} strokes", path, n, inertia, span))
     constants = {"Theoretical_Simulation_Systematic_Noise.csv": (6, 0.1001), "Merach_R50_510m.csv": (1, 0.105),
                  "Oartec_Slider.csv": (3, 0.1057), "RX800.csv": (4, 0.180)}
     real = [Path(args.data) / f for f in constants if (Path(args.data) / f).is_file()]
@@ -76,8 +79,8 @@ def main(argv=None) -> int:
         t, _ = read_impulse_times(big)
         streams.append((big.name, big, *constants[big.name], float(t[-1])))
     print("| stream | impulses | duration (s) | command | wall (s) | CPU (s) | wall / duration | "
-          "CPU / duration | old fit: wall (s) | old CPU (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "CPU / duration | CPU per impulse (µs) | old fit: wall (s) | old CPU (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, p, n, inertia, span in streams:
         count = sum(1 for _ in open(p))
         base = [str(p), "--impulses-per-rev", str(n), "--inertia", str(inertia)]
@@ -93,7 +96,7 @@ def main(argv=None) -> int:
                 old = "— | —"
             status = "" if rc == 0 else f" (exit {rc})"
             print(f"| {name} | {count} | {span:.1f} | {cmd}{status} | {wall:.2f} | {cpu:.2f} | {wall / span:.4f} | "
-                  f"{cpu / span:.4f} | {old} |", flush=True)
+                  f"{cpu / span:.4f} | {cpu / count * 1e6:.0f} | {old} |", flush=True)
     return 0
 
 
