@@ -256,3 +256,33 @@ def test_the_command_writes_reps_summary_and_figure(tmp_path, capsys, stream_fil
 def test_stream_speed_needs_a_revolution():
     with pytest.raises(ParameterError, match="less than one revolution"):
         stream_speed(make_impulses(np.arange(3) * 0.01, N))
+
+
+def test_a_bump_shorter_than_two_revolutions_is_not_a_stroke():
+    """Five strokes of a drive (ω rising 2 s⁻¹·30 rad/s over 0.6 s) and a recovery, one
+    recovery with a bump of 3 rad/s over 0.06 s (half a revolution at 60 rad/s): five
+    strokes, the bump inside the third's recovery."""
+    from flywheel_mj.analyze.phases import Speed, find_reps
+    t = np.arange(0.0, 12.5, 0.01)
+    u = t % 2.5
+    w = np.where(u < 0.6, 60.0 + 50.0 * u, 90.0 - 30.0 * (u - 0.6) / 1.9)
+    bump = (t > 6.5) & (t < 6.56)
+    w = w + np.where(bump, 3.0 * np.sin(math.pi * (t - 6.5) / 0.06), 0.0)
+    angle = np.concatenate(([0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(t))))
+    reps = find_reps(Speed(t, w, np.gradient(w, t), angle, np.zeros(t.size, int)))
+    assert len(reps) == 5
+    assert t[reps[2].start] < 6.5 < t[reps[2].end]
+
+
+def test_evenly_placed_magnets_leave_the_count_unchecked(tmp_path, capsys):
+    """No spacing error: the stream cannot confirm or refute --impulses-per-rev, and says so."""
+    import json
+    t, ang, om, _ = yoyo_motion(GEOM)
+    times = impulse_times(t, ang, om, N, jitter=JITTER, seed=8)
+    path = tmp_path / "even.txt"
+    path.write_text("\n".join(f"{d:.9f}" for d in np.diff(times)) + "\n")
+    out = tmp_path / "out"
+    assert cli.main(["analyze", str(path), "--impulses-per-rev", str(N), "--inertia", str(INERTIA),
+                     "--set", "damping=0.002", "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert "could not be checked" in s["count_check"]
