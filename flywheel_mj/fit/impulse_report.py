@@ -18,6 +18,7 @@ def impulse_table(result) -> str:
     lines = [f"impulse fit of {imp.source}: {s['impulses']} impulses over {s['duration_s']:.4g} s, "
              f"{imp.per_rev} per revolution ({imp.option}); missed {s['missed']}, doubled {s['doubled']}, "
              f"pauses {s['pauses']}",
+             f"  {s['count_check']}",
              f"  {len(segs)} unpowered segments ({kinds['recovery']} recoveries, {kinds['spin-down']} spin-downs), "
              f"{result.fit.residual.size} impulses, {min(x.omega_end for x in segs):.4g}.."
              f"{max(x.omega_start for x in segs):.4g} rad/s; inertia {result.inertia:g} kg m^2 (given)",

@@ -312,6 +312,10 @@ def check_pattern(t, count, run, per_rev: int, option: str, source: str) -> int 
 
 def count_check(imp: "Impulses") -> str:
     """In words, whether the stream's own spacing pattern confirms its impulses per revolution."""
+    if imp.pattern_period is None and imp.per_rev == 1:
+        return (f"{imp.option} 1 could not be checked: with one impulse per revolution there is no spacing "
+                "pattern to check it by (a second magnet would show as a pattern of 2); a wrong count scales "
+                "every speed")
     if imp.pattern_period is None:
         return (f"{imp.option} {imp.per_rev} could not be checked: the impulse spacing shows no pattern "
                 "(evenly placed magnets, or too much timing noise); a wrong count scales every speed")
