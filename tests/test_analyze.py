@@ -154,6 +154,9 @@ def test_every_rep_found_with_its_work_and_handle_speed_within_the_bound():
         # the range misses the first half revolution near home (the first window's middle)
         lost = float(GEOM.payout(2 * math.pi * (1 + 1 / N))[0])
         assert GEOM.farthest - lost - 1e-9 <= row["range_of_motion"] <= GEOM.farthest + 1e-9
+        # the person pulls the strap in both phases: accelerating the wheel, then braking it
+        # through the rewinding strap (τ < 0 on the side where p′ < 0)
+        assert row["con_peak_force"] > 0 and row["ecc_peak_force"] > 0
 
 
 def test_constant_radius_bias_of_a_strap_that_builds_up():

@@ -269,7 +269,8 @@ def strap_rows(speed: Speed, reps, inertia: float, losses: Losses, geometry, per
             "con_peak_power": con.peak_power, "ecc_mean_power": ecc.mean_power, "ecc_peak_power": ecc.peak_power,
             "ecc_con_ratio": ecc.peak_power / con.peak_power if con.peak_power > 0 else math.nan,
             "con_peak_force": float(np.nanmax(con_f)) if np.isfinite(con_f).any() else math.nan,
-            "ecc_peak_force": float(np.nanmax(-ecc_f)) if np.isfinite(ecc_f).any() else math.nan,
+            # braking on the rewinding side: τ < 0 and p′ < 0, the strap still pulled (F > 0)
+            "ecc_peak_force": float(np.nanmax(ecc_f)) if np.isfinite(ecc_f).any() else math.nan,
             "peak_handle_speed": float(np.max(np.abs(v))), "rep_duration": float(speed.t[rep.end] - t0),
             "range_of_motion": float(np.max(x) - np.min(x))})
     return rows
