@@ -171,7 +171,9 @@ def save_figure(result, path: Path, name: str) -> Path:
     sp = result.speed
     fig, axs = plt.subplots(2, 1, figsize=(10, 6.5), constrained_layout=True,
                             gridspec_kw={"height_ratios": [3, 2]})
-    axs[0].plot(sp.t, sp.omega, color="k", lw=0.7, label="per-revolution speed")
+    cut = np.flatnonzero(np.diff(sp.run)) + 1           # no line across a pause
+    axs[0].plot(np.insert(sp.t, cut, np.nan), np.insert(sp.omega, cut, np.nan), color="k", lw=0.7,
+                label="per-revolution speed")
     names = ("drive", "recovery") if result.kind == "ergometer" else ("concentric", "eccentric")
     spans = [[(sp.t[r.start], sp.t[r.peak] - sp.t[r.start]) for r in result.reps],
              [(sp.t[r.peak], sp.t[r.end] - sp.t[r.peak]) for r in result.reps]]
