@@ -18,6 +18,7 @@ def impulse_table(result) -> str:
     lines = [f"impulse fit of {imp.source}: {s['impulses']} impulses over {s['duration_s']:.4g} s, "
              f"{imp.per_rev} per revolution ({imp.option}); missed {s['missed']}, doubled {s['doubled']}, "
              f"pauses {s['pauses']}",
+             f"  {s['count_check']}",
              f"  {len(segs)} unpowered segments ({kinds['recovery']} recoveries, {kinds['spin-down']} spin-downs), "
              f"{result.fit.residual.size} impulses, {min(x.omega_end for x in segs):.4g}.."
              f"{max(x.omega_start for x in segs):.4g} rad/s; inertia {result.inertia:g} kg m^2 (given)",
@@ -66,12 +67,17 @@ def save_impulse_figure(result, path: str | Path) -> Path:
                             gridspec_kw={"height_ratios": [3, 1.5, 1.5]})
     axs[0].plot(tm, w, "-", color="gray", lw=0.7, label="per-revolution speed (data)")
     dev = fit.device_values()
+    curves_t, curves_w = [], []           # one line for all segments (NaN between them): one artist
     for k, s in enumerate(result.segments):
         tt = np.linspace(0.0, s.t_end - s.t_start, 60)
         _, om = coastdown(tt, inertia=fit.inertia, omega0=float(fit.omega0[k]), **dev)
-        axs[0].plot(s.t_start + tt, om, color="tab:red", lw=1.2, label=f"{fit.law} law" if k == 0 else None)
+        curves_t += [s.t_start + tt, [np.nan]]
+        curves_w += [om, [np.nan]]
+    if curves_t:
+        axs[0].plot(np.concatenate(curves_t), np.concatenate(curves_w), color="tab:red", lw=1.2,
+                    label=f"{fit.law} law")
     axs[0].set_ylabel("ω (rad/s)")
-    axs[0].legend(loc="best", fontsize=8)
+    axs[0].legend(loc="upper right", fontsize=8)  # "best" scans every point: slow on long streams
     axs[1].plot(fit.t, fit.residual * 1e3, ".", ms=1.5, color="tab:blue")
     axs[1].axhline(0.0, color="k", lw=0.8)
     axs[1].set_ylabel("timing residual (ms)")
@@ -137,7 +143,7 @@ def save_replay_figure(result, device, path: str | Path) -> dict:
     axs[0].plot(tm[sel] - s.t_start, w[sel], ".", ms=3, color="gray", label="data (per revolution)")
     axs[0].plot(traj.t, traj.omega, color="tab:red", lw=1.2, label="MuJoCo replay of the fit")
     axs[0].set_ylabel("ω (rad/s)")
-    axs[0].legend(loc="best", fontsize=8)
+    axs[0].legend(loc="upper right", fontsize=8)  # "best" scans every point: slow on long streams
     axs[1].plot(tau, th_mj - angle, ".", ms=2, color="tab:red", label="MuJoCo − data")
     axs[1].plot(tau, th_ode - angle, "-", lw=0.8, color="k", label="ODE − data")
     axs[1].set_ylabel("θ error (rad)")
