@@ -142,7 +142,7 @@ def key_rows() -> list[dict[str, str]]:
                 rows.append(dict(table=table, key=f.name, unit=spec.unit, default=default,
                                  range=rng, doc=spec.doc))
             else:
-                values, doc = _choices(params, pdocs, f.default)
+                values, doc = _choices(params, pdocs, str(f.default))
                 rows.append(dict(table=table, key=f.name, unit="", default=_fmt(f.default),
                                  range=", ".join(f"`{v}`" for v in values),
                                  doc=doc or FIELD_NOTES.get(f.name, "")))
@@ -170,8 +170,8 @@ def key_rows() -> list[dict[str, str]]:
         elif key in signature:
             default = _fmt(signature[key].default)
             if key == "rep_starts" and signature[key].default is None:
-                default = _fmt(tuple(next(f for f in dataclasses.fields(PulseTrain)
-                                          if f.name == "starts").default))
+                starts: Any = next(f for f in dataclasses.fields(PulseTrain) if f.name == "starts").default
+                default = _fmt(tuple(starts))
         elif key == "drive":
             default = _fmt(workout.DRIVES[0])
         elif key == "body":
@@ -271,15 +271,15 @@ def _escape(line: str) -> str:
 
 
 def _parses_cleanly(lines: list[str]) -> bool:
-    import docutils.core
-    import docutils.utils
+    import docutils.core  # type: ignore[import-untyped]
+    import docutils.utils  # type: ignore[import-untyped]
     settings = {"report_level": docutils.utils.Reporter.INFO_LEVEL + 1, "halt_level": 5,
                 "warning_stream": False, "default_role": "code"}
     try:
         doc = docutils.core.publish_doctree("\n".join(lines), settings_overrides=settings)
     except Exception:
         return False
-    return not any(n.tagname == "system_message" and int(n["level"]) >= 2 for n in doc.traverse())
+    return not any(n.tagname == "system_message" and int(n["level"]) >= 2 for n in doc.findall())
 
 
 def docstring_to_rst(what: str, lines: list[str]) -> list[str]:
@@ -289,7 +289,9 @@ def docstring_to_rst(what: str, lines: list[str]) -> list[str]:
     rst = [_escape(line) for line in lines]
     if any(_GOOGLE_SECTION.match(line) for line in lines):
         from sphinx.ext.napoleon import Config, GoogleDocstring
-        rst = str(GoogleDocstring(rst, Config(napoleon_use_param=True), what=what)).split("\n")
+        config: Any = Config(napoleon_use_param=True)
+        kind: Any = what
+        rst = str(GoogleDocstring(rst, config, what=kind)).split("\n")
     if _parses_cleanly(rst):
         return rst
     return ["::", ""] + ["   " + line for line in lines] + [""]
