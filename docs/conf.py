@@ -8,7 +8,13 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE / "_ext"))
 
+import logging  # noqa: E402
+
 import flywheel_mj  # noqa: E402
+
+# dm_control and PyOpenGL log their start-up at INFO when autodoc imports them: not the build's news.
+for _name in ("absl", "OpenGL"):
+    logging.getLogger(_name).setLevel(logging.WARNING)
 from flywheel_mj.render.gl import select_backend  # noqa: E402
 
 # The offscreen GL backend, chosen before autodoc imports what imports mujoco (as the
