@@ -233,7 +233,7 @@ def test_the_key_table_is_generated_and_covers_every_key():
     from flywheel_mj.config import TABLES
     keys_page = (DOCS / "keys.md").read_text(encoding="utf-8")
     assert "```{include} _generated/keys.md" in keys_page
-    assert not re.search(r"^\| `\[(device|workout|simulation)\]`", keys_page, re.M), "a hand-written row"
+    assert not re.search(r"^\| `\w+` \|", keys_page, re.M), "a hand-written row"
     rows = flywheel_docs.key_rows()
     assert sorted((r["table"], r["key"]) for r in rows) == sorted(
         (table, key) for table, keys in TABLES.items() for key in keys)
@@ -257,10 +257,10 @@ def test_a_changed_default_changes_the_table(monkeypatch):
     from flywheel_mj import params
     (inertia,) = [f for f in dataclasses.fields(params.Device) if f.name == "inertia"]
     before = flywheel_docs.keys_markdown()
-    assert "| `[device]` | `inertia` | kg m^2 | 0.18 |" in before
+    assert "| `inertia` | kg m² | 0.18 |" in before
     monkeypatch.setattr(inertia, "default", 0.25)
     after = flywheel_docs.keys_markdown()
-    assert "| `[device]` | `inertia` | kg m^2 | 0.25 |" in after
+    assert "| `inertia` | kg m² | 0.25 |" in after
     assert [a for a, b in zip(before.split("\n"), after.split("\n")) if a != b] == \
         [line for line in before.split("\n") if "`inertia`" in line]
 

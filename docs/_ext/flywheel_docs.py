@@ -185,13 +185,19 @@ def _cell(text: str) -> str:
 
 
 def keys_markdown() -> str:
-    lines = ["| table | key | unit | default | range / values | what it is |",
-             "|---|---|---|---|---|---|"]
-    for row in key_rows():
-        lines.append("| " + " | ".join(_cell(x) for x in (
-            f"`[{row['table']}]`", f"`{row['key']}`", row["unit"], row["default"], row["range"],
-            row["doc"])) + " |")
-    return "\n".join(lines) + "\n"
+    """The key table, one section per config table."""
+    rows = key_rows()
+    out = []
+    for table in dict.fromkeys(r["table"] for r in rows):
+        out += [f"## `[{table}]`", "", "| key | unit | default | range / values | what it is |",
+                "|---|---|---|---|---|"]
+        for row in rows:
+            if row["table"] == table:
+                unit = row["unit"].replace("^2", "²")
+                out.append("| " + " | ".join(_cell(x) for x in (
+                    f"`{row['key']}`", unit, row["default"], row["range"], row["doc"])) + " |")
+        out.append("")
+    return "\n".join(out)
 
 
 # ---------------------------------------------------------------------------------- validation
