@@ -257,10 +257,10 @@ def test_a_changed_default_changes_the_table(monkeypatch):
     from flywheel_mj import params
     (inertia,) = [f for f in dataclasses.fields(params.Device) if f.name == "inertia"]
     before = flywheel_docs.keys_markdown()
-    assert "| `inertia` | kg m² | 0.18 |" in before
+    assert "| `inertia` | kg\u00a0m² | 0.18 |" in before
     monkeypatch.setattr(inertia, "default", 0.25)
     after = flywheel_docs.keys_markdown()
-    assert "| `inertia` | kg m² | 0.25 |" in after
+    assert "| `inertia` | kg\u00a0m² | 0.25 |" in after
     assert [a for a, b in zip(before.split("\n"), after.split("\n")) if a != b] == \
         [line for line in before.split("\n") if "`inertia`" in line]
 

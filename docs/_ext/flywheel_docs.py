@@ -193,7 +193,7 @@ def keys_markdown() -> str:
                 "|---|---|---|---|---|"]
         for row in rows:
             if row["table"] == table:
-                unit = row["unit"].replace("^2", "²")
+                unit = row["unit"].replace("^2", "²").replace(" ", "\u00a0")   # a unit on one line
                 out.append("| " + " | ".join(_cell(x) for x in (
                     f"`{row['key']}`", unit, row["default"], row["range"], row["doc"])) + " |")
         out.append("")
