@@ -306,3 +306,19 @@ def test_docstrings_read_as_restructured_text():
     assert "\\|ω\\|" in rst[0] and "`omega`" in rst[0] and "\\*args" in rst[0] and "name\\_" in rst[0]
     hopeless = ["A line", "    indented for no reason", "back"]
     assert flywheel_docs.docstring_to_rst("function", hopeless)[:2] == ["::", ""]
+
+
+def test_the_local_link_check_finds_a_missing_page_and_anchor(tmp_path):
+    import build_docs
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "index.html").write_text(
+        '<a href="sub/page.html#here">ok</a> <a href="https://mujoco.org">external</a> '
+        '<img src="_images/wheel.png"> <a href="#top">self</a><h1 id="top">x</h1>', encoding="utf-8")
+    (tmp_path / "sub" / "page.html").write_text('<p id="here"><a href="../index.html">up</a></p>',
+                                                 encoding="utf-8")
+    (tmp_path / "_images").mkdir()
+    (tmp_path / "_images" / "wheel.png").write_bytes(b"png")
+    assert build_docs.check_links(tmp_path) == []
+    (tmp_path / "sub" / "page.html").write_text('<p><a href="../gone.html">up</a></p>', encoding="utf-8")
+    assert build_docs.check_links(tmp_path) == [
+        "index.html: no anchor 'sub/page.html#here'", "sub/page.html: broken link '../gone.html'"]
