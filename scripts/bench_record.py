@@ -7,7 +7,9 @@ flywheel-mj, mujoco and numpy, to ``docs/bench/NAME.json`` (NAME: the script's n
 (`docs/_ext/flywheel_docs.py`), so the page shows the figures of the last recorded run, never
 figures copied by hand. A script may also call `record` itself with its report.
 
-Exit code: the script's; nothing is written when it fails.
+Exit code: the script's. A bench script exits 1 when a target is missed: that run is recorded
+too, with its exit code, since a missed target is a measurement; a script that fails otherwise
+(exit 2 or more, or killed) leaves nothing recorded.
 """
 
 from __future__ import annotations
@@ -51,12 +53,14 @@ def versions() -> dict:
     return found
 
 
-def record(name: str, command: str, output: str, seconds: float, directory: Path = BENCH_DIR) -> Path:
+def record(name: str, command: str, output: str, seconds: float, directory: Path = BENCH_DIR,
+           exit_code: int = 0) -> Path:
     """Write one benchmark report as docs/bench/NAME.json; return its path."""
     directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"{name}.json"
     data = {"command": command, "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": machine(), "versions": versions(), "seconds": seconds, "output": output}
+            "machine": machine(), "versions": versions(), "seconds": seconds, "exit_code": exit_code,
+            "output": output}
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(data, indent=2, ensure_ascii=False) + "\n", encoding="utf-8")
     tmp.replace(path)
@@ -76,13 +80,13 @@ def main(argv: list[str]) -> int:
         sys.stdout.write(line)
         lines.append(line)
     code = proc.wait()
-    if code != 0:
+    if code not in (0, 1):
         print(f"bench_record: {script} exited {code}; nothing recorded", file=sys.stderr)
         return code
     command = " ".join(["python", script.as_posix(), *argv[1:]])
-    path = record(script.stem, command, "".join(lines), time.perf_counter() - start)
-    print(f"bench_record: wrote {path}")
-    return 0
+    path = record(script.stem, command, "".join(lines), time.perf_counter() - start, exit_code=code)
+    print(f"bench_record: wrote {path}" + (" (the script reports a missed target: exit 1)" if code else ""))
+    return code
 
 
 if __name__ == "__main__":

@@ -285,7 +285,10 @@ def test_a_benchmark_record_carries_its_date_machine_and_versions(tmp_path):
     assert rec["versions"]["flywheel-mj"] and re.match(r"\d{4}-\d\d-\d\d \d\d:\d\d UTC", rec["date"])
     text = flywheel_docs.bench_markdown([rec])
     assert rec["date"] in text and rec["machine"]["cpu"] in text and "ratio 0.9" in text
-    assert f"flywheel-mj {rec['versions']['flywheel-mj']}" in text
+    assert f"flywheel-mj {rec['versions']['flywheel-mj']}" in text and "missed" not in text
+    missed = json.loads(bench_record.record("bench_y", "python scripts/bench_y.py", "ratio 0.7\n", 1.0,
+                                            directory=tmp_path, exit_code=1).read_text(encoding="utf-8"))
+    assert "it exited 1: a target was missed" in flywheel_docs.bench_markdown([missed])
 
 
 def test_validation_table_rows_come_from_the_report():

@@ -253,7 +253,8 @@ def bench_markdown(records: list[dict]) -> str:
         out += [f"### `{rec['command']}`", "",
                 f"Recorded {rec['date']} on {m['cores']} cores ({m['cpu']}), {m['platform']}, "
                 f"Python {m['python']}; flywheel-mj {v.get('flywheel-mj', '?')}, mujoco "
-                f"{v.get('mujoco', '?')}, numpy {v.get('numpy', '?')}; {rec['seconds']:.1f} s.", "",
+                f"{v.get('mujoco', '?')}, numpy {v.get('numpy', '?')}; {rec['seconds']:.1f} s"
+                + ("; it exited 1: a target was missed in this run." if rec.get("exit_code") else "."), "",
                 "```text", rec["output"].rstrip("\n"), "```", ""]
     return "\n".join(out)
 
