@@ -473,7 +473,7 @@ class EventStepper:
         records weighted by their share of the step."""
         if len(records) == 1:
             return
-        total = sum(length * r for length, r in records) / self.h
+        total = np.sum([length * r for length, r in records], axis=0) / self.h
         state = np.empty(self.lay.nstate)
         mujoco.mj_getState(self.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         inp, strap = self._record_slots()
@@ -484,9 +484,10 @@ class EventStepper:
 
 def geometry_of(config: dict[str, str]) -> PulleyGeometry:
     """The winding law of a compiled model's strap, from its plugin config attributes."""
-    wound = config.get("wound_radius", "")
+    wound = config.get("wound_radius", "").strip()
+    thickness = config.get("thickness", "").strip()
     return PulleyGeometry.build(
         pulley_radius=float(config["radius"]), strap_length=float(config["length"]),
-        strap_thickness=float(config.get("thickness") or 0.0),
+        strap_thickness=float(thickness) if thickness else 0.0,
         wound_radius=float(wound) if wound else None,
-        turnaround=config.get("turnaround") or "anchor")
+        turnaround=config.get("turnaround", "").strip() or "anchor")

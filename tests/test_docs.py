@@ -265,16 +265,6 @@ def test_a_changed_default_changes_the_table(monkeypatch):
         [line for line in before.split("\n") if "`inertia`" in line]
 
 
-def test_optional_pages_appear_only_when_they_exist(tmp_path):
-    import flywheel_docs
-    source = "```{toctree}\nstrap\n?pulley\nperson\n```"
-    assert flywheel_docs.optional_pages(source, tmp_path) == "```{toctree}\nstrap\nperson\n```"
-    (tmp_path / "pulley.md").write_text("# Pulley\n", encoding="utf-8")
-    assert flywheel_docs.optional_pages(source, tmp_path) == "```{toctree}\nstrap\npulley\nperson\n```"
-    index = (DOCS / "index.md").read_text(encoding="utf-8")
-    assert "?pulley" in index and "?analyze" in index
-
-
 def test_a_benchmark_record_carries_its_date_machine_and_versions(tmp_path):
     import bench_record
     import flywheel_docs

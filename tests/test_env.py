@@ -288,9 +288,11 @@ def test_yoyo_env_is_simulate_in_strap_mode_with_held_input(integrator):
     """A fixed force sequence: the env's states equal `simulate`'s (strap mode, held input,
     same dt and integrator) at every control step, to round-off (measured: bit for bit).
 
-    The sequence pulls through the turnaround, brakes, and ends with a random phase."""
+    The sequence pulls through the anchor's half turn (both joins), brakes harder than it
+    pulled (a yo-yo braked with the pulling force comes back fully wound: the episode would
+    end on the housing), and ends with a random phase; measured, the strap stays 7 cm out."""
     rng = np.random.RandomState(7)
-    forces = np.concatenate([np.full(45, 60.0), rng.uniform(50.0, 60.0, 35), rng.uniform(-20.0, 60.0, 20)])
+    forces = np.concatenate([np.full(45, 45.0), rng.uniform(50.0, 60.0, 35), rng.uniform(-20.0, 60.0, 20)])
     n, h, sub = len(forces), 1e-3, 10
 
     def env_states():
@@ -317,31 +319,36 @@ def test_yoyo_env_is_simulate_in_strap_mode_with_held_input(integrator):
     idx = np.arange(n + 1) * sub
     theirs = np.column_stack([traj.theta[idx], traj.omega[idx], traj.x[idx], traj.v[idx],
                               traj.tension[idx]])
-    assert traj.theta.max() > STRAP.turnaround_angle  # the run went through the turnaround
+    assert traj.theta.max() > STRAP.turnaround_angle + np.pi  # through the anchor's half turn
     np.testing.assert_array_equal(ours, theirs)
 
 
 def test_yoyo_accessors_follow_the_strap_geometry():
-    """Through the turnaround: p = L − r·|θ − θ_end|, p′ = ±r, ṗ = p′·ω, s = x − p,
-    ṡ = v − p′·ω, T = max(0, k·s + c·ṡ), torque p′·T, power F·v, at every control step."""
+    """Through the anchor's half turn: (p, p′) = `PulleyGeometry.payout(θ)`, ṗ = p′·ω,
+    s = x − p, ṡ = v − p′·ω, T = max(0, k·s + c·ṡ), torque p′·T, power F·v, the side
+    −sign(p′), at every control step. The plugin evaluates the same law in C: p to a few
+    ulps of L, p′ = r0·cos u to a few ulps of r0 (libm's cos against numpy's)."""
     environment = env.load("yoyo_workout", random=3)
     environment.reset()
     physics, sides = environment.physics, set()
-    k_s, c_s, r, length = STRAP.strap_stiffness, STRAP.strap_damping, STRAP.pulley_radius, STRAP.strap_length
-    for k in range(80):  # through the turnaround and into the eccentric phase
+    k_s, c_s, length, r0 = STRAP.strap_stiffness, STRAP.strap_damping, STRAP.strap_length, STRAP.pulley_radius
+    geometry, eps = STRAP.geometry, np.finfo(float).eps
+    for k in range(80):  # through the half turn and into the eccentric phase
         environment.step([60.0 if k < 42 else 45.0])
         theta, omega = physics.theta(), physics.omega()
         x, v = physics.handle_position(), physics.handle_velocity()
-        sigma = 1.0 if theta > STRAP.turnaround_angle else -1.0
-        p = length - r * abs(theta - STRAP.turnaround_angle)
-        s, sdot = x - p, v + sigma * r * omega
-        assert physics.strap_side() == sigma and physics.strap_lever_arm() == -sigma * r
-        assert physics.paid_out() == pytest.approx(p, rel=0, abs=4 * np.finfo(float).eps * length)
-        assert physics.paid_out_rate() == -sigma * r * omega
-        assert physics.strap_stretch() == pytest.approx(s, rel=0, abs=8 * np.finfo(float).eps * length)
-        assert physics.strap_stretch_rate() == pytest.approx(sdot, rel=1e-14, abs=1e-15)
+        p, p1, _ = (float(a) for a in geometry.payout(theta))
+        sigma = -1.0 if p1 > 0.0 else 1.0
+        s, sdot = x - p, v - p1 * omega
+        assert physics.strap_side() == sigma
+        assert physics.strap_lever_arm() == pytest.approx(p1, rel=0, abs=4 * eps * r0)
+        assert physics.paid_out() == pytest.approx(p, rel=0, abs=8 * eps * length)
+        assert physics.paid_out_rate() == pytest.approx(p1 * omega, rel=0, abs=4 * eps * r0 * abs(omega))
+        assert physics.strap_stretch() == pytest.approx(s, rel=0, abs=16 * eps * length)
+        assert physics.strap_stretch_rate() == pytest.approx(sdot, rel=1e-13, abs=1e-13)
         assert physics.strap_tension() == pytest.approx(max(0.0, k_s * s + c_s * sdot), rel=1e-9, abs=1e-9)
-        assert physics.strap_torque() == -sigma * r * physics.strap_tension()
+        assert physics.strap_torque() == pytest.approx(physics.strap_lever_arm() * physics.strap_tension(),
+                                                       rel=1e-15, abs=0)
         assert physics.power() == physics.user_force() * v
         sides.add(sigma)
     assert sides == {-1.0, 1.0}
@@ -357,7 +364,10 @@ def test_yoyo_phases_rewards_and_reps():
     kinds = [r[0] for r in rows]
     n_con = kinds.index("eccentric")
     n_ecc = kinds.index("concentric", n_con) - n_con
-    assert 30 < n_con < 50 and 20 < n_ecc < 50  # ~0.41 s out, ~0.38 s back (60 N, I = 0.18)
+    # 60 N on the effective mass m + I/r0² = 12.7 kg pays out L = 0.4 m in √(2L·12.7/60) =
+    # 0.41 s; the anchor's half turn (π rad at ~16 rad/s) adds ~0.1 s before p′ turns
+    # negative: ~51 steps out, ~46 back (the same law braking at 60 N, less the losses)
+    assert 45 < n_con < 57 and 35 < n_ecc < 57
     assert kinds[:n_con] == ["concentric"] * n_con
     assert kinds[n_con:n_con + n_ecc] == ["eccentric"] * n_ecc
     # Two reps done → terminal with discount 1; reps_left counts down.
@@ -479,3 +489,19 @@ def test_yoyo_render_draws_the_handle_moving():
     later = environment.physics.render(height=120, width=160, camera_id="perspective")
     assert first.shape == later.shape == (120, 160, 3)
     assert np.abs(later.astype(int) - first.astype(int)).sum() > 0
+
+
+@pytest.mark.parametrize("extra", [{}, {"strap_thickness": 0.004}, {"wound_radius": 0.06}])
+def test_yoyo_starts_taut_on_any_drum(extra):
+    """The start pays out p₀ on the first wound side with the strap taut: x₀ = p(θ₀) to
+    round-off, θ₀ the winding law's own inverse (on a strap that builds up or a cone the
+    strap leaves the drum at R_w ≠ r0 near home, so θ₀ = p₀/r0 would start it off taut)."""
+    device = Device(mode="strap", **extra)
+    environment = env.load("yoyo_workout", random=5, start_payout=0.2, device=device)
+    environment.reset()
+    physics = environment.physics
+    assert physics.geometry() == device.geometry
+    p0 = physics.handle_position()
+    assert 0.0 < p0 < 0.2
+    assert physics.paid_out() == pytest.approx(p0, rel=0, abs=8 * np.finfo(float).eps * device.strap_length)
+    assert physics.strap_stretch() == pytest.approx(0.0, abs=8 * np.finfo(float).eps * device.strap_length)

@@ -31,28 +31,37 @@ def test_the_person_completes_the_reps_it_was_given(squat):
 
 
 def test_the_concentric_phase_ends_at_the_turnaround(squat):
-    """Each rep pulls until the strap is fully out (paid-out length L, the yo-yo
-    turnaround): the handle's farthest position is L plus the strap's stretch there, and the
-    pull ends within a few steps after it (the person reacts when the handle turns back)."""
-    L, h = SQUAT.strap_length, SIM.dt
+    """Each rep pulls until the strap is fully out: with the anchor's half turn the paid-out
+    length peaks at L + r0 (`PulleyGeometry.farthest`), the handle's farthest position is
+    that plus the strap's stretch there, and the pull ends within a few steps after it (the
+    person reacts when the handle turns back)."""
+    far, h = SQUAT.geometry.farthest, SIM.dt
+    assert far == SQUAT.strap_length + SQUAT.pulley_radius
     for a, b, _ in squat.meta["rep_spans"]:
         paid = squat.paid_out[a:b + 1]
-        assert abs(np.max(paid) - L) <= 2.0 * h * np.max(np.abs(squat.v[a:b + 1]))  # one step's payout
-        x_max = np.max(squat.x[a:b + 1])  # x = p(θ) + s with p ≤ L: within the stretch of L
-        assert L - 1e-3 * L <= x_max <= L + np.max(squat.stretch[a:b + 1]) + 1e-12
+        # p′ = 0 at the farthest point: the sampled peak lies within ½·r0·(ω·h)² of it, far
+        # below one step's payout at the rep's peak speed
+        assert abs(np.max(paid) - far) <= h * np.max(np.abs(squat.v[a:b + 1]))
+        x_max = np.max(squat.x[a:b + 1])  # x = p(θ) + s with p ≤ L + r0: within the stretch
+        assert far - 1e-3 * far <= x_max <= far + np.max(squat.stretch[a:b + 1]) + 1e-12
         turn = a + int(np.argmax(paid))
         assert 0 <= b - turn <= 50  # within 50 ms of the turnaround
 
 
 def test_the_handle_comes_to_rest_near_the_start_each_rep(squat):
-    """The brake's constant-deceleration rule lands the handle at stop_margin: the rep ends
-    when the handle is at rest (|v| ≤ v_max/100) or has reached stop_margin, so within 1 cm
-    of it and slower than 2% of the rep's peak speed (the taut strap's stretch keeps
-    changing as the brake force falls; measured under 0.1 mm and 0.04 m/s)."""
+    """The brake's constant-deceleration rule F = m_eff·v²/(2·gap) lands the handle at
+    stop_margin; the rep ends when the handle is at rest (|v| ≤ v_max/100) or has reached
+    stop_margin, so within 1 cm of it. Its speed there is set by the rule's floor on the
+    gap, 1e-3·L: inside it the deceleration is v²/(2·floor), so v² falls by e over the last
+    floor and the handle arrives with at most √(2·a_max·floor/e), a_max = ecc·f_max/m_eff
+    the brake's largest deceleration (rigid strap; measured 0.049 m/s against 0.066 m/s)."""
     person = Person()
+    m_eff = SQUAT.handle_mass + SQUAT.inertia / SQUAT.pulley_radius**2
+    a_max = person.eccentric_factor * person.f_max / m_eff
+    v_floor = np.sqrt(2.0 * a_max * 1e-3 * SQUAT.strap_length / np.e)
     for a, _, c in squat.meta["rep_spans"]:
         assert abs(squat.x[c] - person.stop_margin) <= 0.01
-        assert abs(squat.v[c]) <= 0.02 * np.max(np.abs(squat.v[a:c]))
+        assert abs(squat.v[c]) <= v_floor < 0.05 * np.max(np.abs(squat.v[a:c]))
 
 
 def test_energy_balance_closes_for_the_person(squat):

@@ -11,10 +11,6 @@
   --json`` run at build time (or the JSON file named by ``FLYWHEEL_MJ_DOCS_VALIDATION``);
 - the benchmark figures (``_generated/bench.md``), from the JSON records that
   ``scripts/bench_record.py`` writes into ``docs/bench/``;
-- the optional pages: a line ``?NAME`` in a toctree of ``index.md`` becomes ``NAME`` when
-  ``docs/NAME.md`` exists and is dropped when it does not, so pages that other parts of the
-  package add (``pulley``, ``analyze``) are listed as soon as they exist, with no warning
-  before.
 
 The command-line reference is sphinx-argparse's, from `flywheel_mj.cli.build_parser`; the API
 pages are autodoc's, from the docstrings.
@@ -37,7 +33,6 @@ from typing import Any
 DOCS = Path(__file__).resolve().parents[1]
 GENERATED = DOCS / "_generated"
 BENCH = DOCS / "bench"
-OPTIONAL_PAGE = re.compile(r"^(\s*)\?([A-Za-z0-9_\-/]+)\s*$")
 
 #: [workout] keys that no dataclass field or `Field` describes: (unit, range or values,
 #: description). A key of `flywheel_mj.workout.WORKOUT_KEYS` missing from here and from the
@@ -327,18 +322,6 @@ def generate() -> dict:
     return report
 
 
-def optional_pages(source: str, docs_dir: Path = DOCS) -> str:
-    """A toctree line ``?NAME``: ``NAME`` if docs/NAME.md exists, else nothing."""
-    out = []
-    for line in source.split("\n"):
-        m = OPTIONAL_PAGE.match(line)
-        if m is None:
-            out.append(line)
-        elif (docs_dir / f"{m.group(2)}.md").exists():
-            out.append(m.group(1) + m.group(2))
-    return "\n".join(out)
-
-
 def _on_config_inited(app, config) -> None:
     from sphinx.util import logging
     report = generate()
@@ -347,13 +330,7 @@ def _on_config_inited(app, config) -> None:
                                             "(see the validation page)")
 
 
-def _on_source_read(app, docname, source) -> None:
-    if docname == "index":
-        source[0] = optional_pages(source[0])
-
-
 def setup(app):
     app.connect("config-inited", _on_config_inited)
-    app.connect("source-read", _on_source_read)
     app.connect("autodoc-process-docstring", _on_docstring)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -19,10 +19,12 @@ import numpy as np
 from dm_control.mujoco import engine, wrapper
 
 from ..driver import configure
+from ..events import geometry_of
 from ..model import (HANDLE_SLIDE, HINGE, STRAP_PAID_OUT, STRAP_STRETCH, STRAP_STRETCH_RATE,
                      STRAP_TENSION, STRAP_TORQUE, STRAP_LEVER_ARM, USER_FORCE, USER_TORQUE,
                      compile_model, strap_config)
 from ..params import Device, ParameterError, Simulation
+from ..reference.pulley import PulleyGeometry
 
 #: The actuators through which the user does work: a torque on the axle (rigid mode) and a
 #: force on the handle (strap mode).
@@ -146,9 +148,10 @@ class FlywheelPhysics(engine.Physics):
 class YoyoPhysics(FlywheelPhysics):
     """Strap mode with the yo-yo strap: the physics `flywheel_mj.driver.simulate` runs.
 
-    The same model as `FlywheelPhysics` (the strap is the `flywheel.strap` plugin, with the
-    turnaround at full strap length: p(θ) = L − r·|θ − θ_end|), built from a strap-mode
-    device; these accessors add the phases of the yo-yo.
+    The same model as `FlywheelPhysics` (the strap is the `flywheel.strap` plugin, winding
+    by the device's `PulleyGeometry`: by default the anchor's half turn at full strap length,
+    p = L + r0·sin(θ − θ_end) over it), built from a strap-mode device; these accessors add
+    the phases of the yo-yo.
     """
 
     @classmethod
@@ -164,12 +167,19 @@ class YoyoPhysics(FlywheelPhysics):
         """Radius r of the drum the strap winds on, m (the strap plugin's config)."""
         return float(strap_config(self.model.ptr)["radius"])
 
+    def geometry(self) -> PulleyGeometry:
+        """The winding law the plugin runs, from its config (radius, length, thickness,
+        wound_radius, turnaround)."""
+        return geometry_of(strap_config(self.model.ptr))
+
     def strap_lever_arm(self) -> float:
-        """p′(θ) = dp/dθ, m: +r before the turnaround, −r past it (a sensor)."""
+        """p′(θ) = dp/dθ, m: the radius R(θ) at which the strap leaves the drum while it pays
+        out, r0·cos(θ − θ_end) over the anchor's half turn, −R(θ) once it rewinds (a sensor)."""
         return self._sensor(STRAP_LEVER_ARM)
 
     def strap_side(self) -> float:
-        """σ = sign(θ − θ_end): −1 before the turnaround angle θ_end = L/r, +1 past it."""
+        """σ = −sign(p′): −1 while the strap pays out, +1 once the wheel rewinds it (past
+        θ_end + π/2 with the anchor's half turn, past θ_end with the kink)."""
         return -1.0 if self.strap_lever_arm() > 0.0 else 1.0
 
     def paid_out_rate(self) -> float:

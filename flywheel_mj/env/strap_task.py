@@ -40,8 +40,8 @@ class YoyoWorkout(FlywheelTask):
     (60 N); an action outside it is clipped. Each action is held over the control step Δ
     (10 ms, 10 physics steps of 1 ms RK4).
 
-    Phases, from the state (paid-out strap length p(θ) = L − r·|θ − θ_end|, θ_end = L/r,
-    ṗ = −σ·r·ω with σ = sign(θ − θ_end)): eccentric while ṗ < −1 mm/s (the wheel rewinds the
+    Phases, from the state (paid-out strap length p(θ) by the device's `PulleyGeometry`,
+    ṗ = p′(θ)·ω with the lever arm p′ of the plugin's sensor): eccentric while ṗ < −1 mm/s (the wheel rewinds the
     strap and pulls the handle back), concentric otherwise (the strap pays out, or the wheel
     is at rest). A rep ends when an eccentric phase does (the wheel stops or reverses). A
     control step belongs to the phase of its start.
@@ -66,7 +66,8 @@ class YoyoWorkout(FlywheelTask):
     P̄_c of the current rep (W), ``reps_left`` reps still to do; each (1,).
 
     Start: at rest, the strap taut (no stretch) with p₀ ~ U(0, ``start_payout``) paid out
-    (0.03 m): θ₀ = p₀/r, x₀ = p₀. The device defaults to ``Device(mode="strap")``.
+    (0.03 m): θ₀ the angle at which the first side has paid out p₀ (p₀/r0 on a plain
+    drum), x₀ = p₀. The device defaults to ``Device(mode="strap")``.
     """
 
     MODE = "strap"
@@ -99,7 +100,7 @@ class YoyoWorkout(FlywheelTask):
     # -- episode ------------------------------------------------------------------------
     def initialize_episode(self, physics):
         p0 = self.random.uniform(0.0, self.start_payout)
-        physics.named.data.qpos[HINGE] = p0 / physics.pulley_radius()
+        physics.named.data.qpos[HINGE] = physics.geometry().angle_paid_out(p0)
         physics.named.data.qpos[HANDLE_SLIDE] = p0
         physics.named.data.qvel[HINGE] = physics.named.data.qvel[HANDLE_SLIDE] = 0.0
         self._applied = self._step_work = self._step_time = 0.0

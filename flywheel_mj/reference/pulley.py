@@ -194,6 +194,18 @@ class PulleyGeometry:
             return (self.theta_end,)
         return (self.theta_end, self.theta_end + math.pi)
 
+    def angle_paid_out(self, p: float) -> float:
+        """The wheel angle θ ∈ [0, θ_end] at which the first wound side has paid out p (m),
+        0 ≤ p ≤ L: the root w of r0·w + κ·w²/2 = L − p, θ = θ_end − w (p/r0 on a plain drum)."""
+        p = float(p)
+        if not 0.0 <= p <= self.length:
+            raise ValueError(f"p = {p!r} m must lie in [0, {self.length!r}] m")
+        if self.kappa == 0.0:
+            return p / self.r0
+        wound = self.length - p
+        w = 2.0 * wound / (self.r0 + math.sqrt(self.r0 * self.r0 + 2.0 * self.kappa * wound))
+        return self.theta_end - w
+
     def full_wind(self) -> tuple[float, float]:
         """The wheel angles at which the strap is fully wound (p = 0), rad: 0 and `span`."""
         return 0.0, self.span
