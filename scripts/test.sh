@@ -2,17 +2,20 @@
 # The project's test command: the suite against what a user installs.
 #
 # Builds the wheel from the checkout's tracked files (`pip wheel --no-deps`), installs it
-# with the test, notebook and dask extras into a fresh venv, and runs there ruff and mypy
-# on the installed package and pytest on the checkout's tests/, from a folder outside the
-# checkout, so that `flywheel_mj` (in the tests and in every process they start) is the
-# venv's installed copy, never the checkout's folder. FLYWHEEL_MJ_TEST_INSTALLED=1 tells
-# tests/test_wheel.py to compare that install with `git ls-files flywheel_mj models plugin`
-# and to check that the package is not imported from the checkout.
+# with the test, notebook, dask and docs extras into a fresh venv, and runs there ruff and
+# mypy on the installed package, pytest on the checkout's tests/ and then the documentation
+# build (scripts/build_docs.py: Sphinx with warnings as errors, the site's local links
+# checked, into the temporary folder), all from a folder outside the checkout, so that
+# `flywheel_mj` (in the tests and in every process they start) is the venv's installed copy,
+# never the checkout's folder. FLYWHEEL_MJ_TEST_INSTALLED=1 tells tests/test_wheel.py to
+# compare that install with `git ls-files flywheel_mj models plugin` and to check that the
+# package is not imported from the checkout.
 #
 #   bash scripts/test.sh [PYTEST ARGS...]   e.g. bash scripts/test.sh tests/test_wheel.py -x
 #
-# Paths among the arguments are taken relative to the checkout. PYTHON selects the
-# interpreter that builds the wheel and the venv (default: python, else python3).
+# With arguments only pytest runs, with those arguments (no docs build). Paths among them
+# are taken relative to the checkout. PYTHON selects the interpreter that builds the wheel
+# and the venv (default: python, else python3).
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 python="${PYTHON:-$(command -v python || command -v python3)}"
@@ -40,8 +43,8 @@ echo "== installing it with the test extras into a fresh venv"
 "$python" -m venv "$work/venv"
 venv="$work/venv/bin"
 # (once more after a failure: pip's cache is shared with other installs on the machine)
-"$venv/python" -m pip install -qq "${wheel}[test,notebook,dask]" \
-    || "$venv/python" -m pip install -q "${wheel}[test,notebook,dask]"
+"$venv/python" -m pip install -qq "${wheel}[test,notebook,dask,docs]" \
+    || "$venv/python" -m pip install -q "${wheel}[test,notebook,dask,docs]"
 mkdir "$work/run"
 cd "$work/run"   # no checkout on sys.path: not as the current folder, not as `python -m`'s
 site="$("$venv/python" -c 'import pathlib, flywheel_mj; print(pathlib.Path(flywheel_mj.__file__).parent.parent)')"
@@ -63,3 +66,8 @@ done
 [[ $paths == 1 ]] || args+=("$root/tests")
 FLYWHEEL_MJ_TEST_INSTALLED=1 "$venv/pytest" --rootdir "$root" -c "$root/pyproject.toml" \
     -p no:cacheprovider "${args[@]}"
+
+if [[ $# == 0 ]]; then
+    echo "== the documentation site, built with warnings as errors, its local links checked"
+    "$venv/python" "$root/scripts/build_docs.py" --out "$work/site"
+fi
