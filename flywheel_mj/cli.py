@@ -299,11 +299,16 @@ def _main(argv: list[str] | None) -> int:
                 return EXIT_OK
             from .outputs import staged_outputs
             out = Path(args.out)
+            from .person import Person
+            person = config.profile if isinstance(config.profile, Person) else None
             with staged_outputs(out) as stage:
-                write_scene(stage, config.device, config.sim)
+                write_scene(stage, config.device, config.sim, person)
+            how = ("the person is in the model (person_params of user_force): step it with no ctrl"
+                   if person is not None else
+                   f"set ctrl of {'user_force' if config.device.mode == 'strap' else 'user_torque'} "
+                   "each step")
             echo(f"wrote {out / SCENE_FILE} ({config.device.mode} mode, dt = {config.sim.dt:g} s, "
-                 f"{config.sim.integrator}): load it with mujoco.MjModel.from_xml_path and set "
-                 f"ctrl of {'user_force' if config.device.mode == 'strap' else 'user_torque'} each step")
+                 f"{config.sim.integrator}): load it with mujoco.MjModel.from_xml_path; {how}")
             return EXIT_OK
         if args.command == "validate":
             from .validate import run_validation

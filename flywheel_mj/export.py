@@ -7,7 +7,10 @@ floor, lights, cameras), it needs nothing but MuJoCo and the flywheel-mj plugins
 ``import mujoco`` registers wherever flywheel-mj is installed). Stepped with plain
 ``mujoco.mj_step``, ``ctrl`` of ``user_torque`` (rigid mode) or ``user_force`` (strap mode)
 set each step from trajectory.csv's ``tau_user`` or ``F_user``, it reproduces the run's
-held-input trajectory bit for bit.
+held-input trajectory bit for bit with ``events = "off"`` (the driver's located event steps
+are not the model's). A run whose drive is the person (`flywheel_mj.person.Person`) is
+exported with that person in the model (``person_params``, `export_spec`): the plain loop
+then needs no ctrl at all.
 """
 
 from __future__ import annotations
@@ -26,9 +29,19 @@ from .params import Device, ParameterError, Simulation
 SCENE_FILE = "scene.xml"
 
 
-def export_spec(device: Device = Device(), sim: Simulation = Simulation()) -> mujoco.MjSpec:
-    """The scene with `device`'s parameters and `sim`'s options written in, as an `MjSpec`."""
+def export_spec(device: Device = Device(), sim: Simulation = Simulation(),
+                person=None) -> mujoco.MjSpec:
+    """The scene with `device`'s parameters and `sim`'s options written in, as an `MjSpec`.
+
+    `person` (a `flywheel_mj.person.Person`, strap mode): the model carries that person as
+    its own, in the ``person_params`` config attribute of the ``user_force`` actuator's
+    `flywheel.input` plugin (the person's userdata slots, which `mj_resetData` clears, are
+    then not needed): stepped alone, the exported model runs the person."""
     spec = build_spec(device)
+    if person is not None:
+        actuator = spec.actuator("user_force").plugin
+        actuator.config = {**actuator.config,
+                           "person_params": _nums(person.userdata(device))}
     spec.option.timestep = sim.dt
     spec.option.integrator = INTEGRATOR_ENUM[sim.integrator]
     spec.joint(HINGE).solref_friction = [FRICTION_TIMECONST_STEPS * sim.dt,
@@ -46,15 +59,15 @@ EXACT_FIELDS = ("body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass",
                 "actuator_forcerange", "site_pos", "plugin_attr", "qpos0", "key_qpos", "key_qvel")
 
 
-def scene_xml(device: Device = Device(), sim: Simulation = Simulation()) -> str:
-    """The XML text of `export_spec(device, sim)`, every number to full precision.
+def scene_xml(device: Device = Device(), sim: Simulation = Simulation(), person=None) -> str:
+    """The XML text of `export_spec(device, sim, person)`, every number to full precision.
 
     MjSpec's XML writer keeps 6 significant digits; the numbers a `Device` and a
     `Simulation` set (and the inertias derived from them) are written again as Python's
     shortest round-trip representation, so the XML compiles to the same model bit for bit
     (checked: a ParameterError names any array that would differ).
     """
-    spec = export_spec(device, sim)
+    spec = export_spec(device, sim, person)
     model = spec.compile()
     root = ET.fromstring(spec.to_xml())
     option = root.find("option")
@@ -96,10 +109,11 @@ def _nums(values) -> str:
     return " ".join(_num(v) for v in values)
 
 
-def write_scene(out_dir: Path, device: Device = Device(), sim: Simulation = Simulation()) -> Path:
-    """Write `scene_xml(device, sim)` as ``scene.xml`` into `out_dir`; returns its path."""
+def write_scene(out_dir: Path, device: Device = Device(), sim: Simulation = Simulation(),
+                person=None) -> Path:
+    """Write `scene_xml(device, sim, person)` as ``scene.xml`` into `out_dir`; returns its path."""
     path = Path(out_dir) / SCENE_FILE
-    path.write_text(scene_xml(device, sim))
+    path.write_text(scene_xml(device, sim, person))
     return path
 
 

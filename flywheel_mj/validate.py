@@ -200,7 +200,7 @@ def ringing_bound(dev: Device, ref, dt: float) -> float:
             total += per * 2 * dev.strap_damping * dev.pulley_radius * abs(np.interp(t, ref.t, ref.omega))
         elif kind == "taut":
             total += per * dev.strap_damping * abs(np.interp(t, ref.t, ref.stretch_rate))
-        elif kind in ("housing", "housing off"):
+        elif kind in ("end_stop", "end_release"):
             total += per * stop_jump(dev, ref, t)
     return float(total)
 
@@ -227,7 +227,7 @@ def turnaround_bound(dev: Device, ref, dt: float, one_stage: bool = False) -> fl
     omegas = np.interp(np.asarray(ref.turnarounds), ref.t, np.abs(ref.omega))
     total = float(np.sum(2 * dev.strap_damping * dev.pulley_radius**2 * omegas * dt / dev.inertia))
     for t, kind in getattr(ref, "events", ()):
-        if kind in ("housing", "housing off"):
+        if kind in ("end_stop", "end_release"):
             total += dev.pulley_radius * stop_jump(dev, ref, t) * dt / dev.inertia
     if one_stage and hasattr(ref, "stop_force"):
         from .reference.strap import STOP_TIMECONST
@@ -268,7 +268,7 @@ def run_bound(dev: Device, sim: Simulation, ref) -> float | None:
     if sim.events != "locate":
         return (turnaround_bound(dev, ref, sim.dt, one_stage=sim.integrator != "rk4")
                 if dev.turnaround == "kink" and kinds else None)
-    if sim.integrator != "rk4" or kinds & {"housing", "housing off"}:
+    if sim.integrator != "rk4" or kinds & {"end_stop", "end_release"}:
         return None
     if dev.turnaround == "kink" and "turnaround" in kinds:
         return 2.0 * ringing_bound(dev, ref, sim.dt)

@@ -19,7 +19,9 @@
 // The input is clipped to ctrlrange before the factor, the force to forcerange after it,
 // where those are limited. Config attributes: userdata (int, the address adr of the four
 // slots; omitted or −1: none, a plain held ctrl) and person (int, the address of the
-// person's PERSON_NSLOT slots, or −1). The actuator must have one control, one force
+// person's PERSON_NSLOT slots, or −1) and person_params (the model's own person: its
+// PERSON_NSLOT slot values, space-separated, f_max first; omitted: none). The actuator must
+// have one control, one force
 // output and a non-zero gear (its joint transmission's first gear component). Plugin
 // state: the stage-weighted force of the current and the last step (stage.h), the held
 // factor, the person's phase machine: true state only; the parsed config is made once per
@@ -28,7 +30,8 @@
 // or no force from the person).
 //
 // A person (a closed-loop user over a fixed range of motion, strap mode), active when the
-// person slots hold f_max > 0; ctrl is then ignored. With x and v the actuator's length and
+// person slots hold f_max > 0, or else when the model carries its own (person_params: an
+// exported model, whose userdata mj_resetData clears); ctrl is then ignored. With x and v the actuator's length and
 // velocity (the handle's position and speed, m and m/s, gear 1) and g = (1 − fatigue)^rep:
 //
 //   concentric   F = g·f_max·fv(v)·shape(x): fv = max(0, 1 − v/v_max), or Hill's hyperbola
@@ -62,7 +65,7 @@
 #define INPUT_NQ 1  // stage-weighted quantity: the actuator force
 #define INPUT_NSLOT 4  // userdata slots per actuator: a, b, v_max, hold
 
-static const char* input_attributes[] = {"userdata", "person"};
+static const char* input_attributes[] = {"userdata", "person", "person_params"};
 
 // The person's userdata slots, from the "person" address.
 enum {
@@ -79,10 +82,45 @@ typedef struct {
   mjtNum gear;   // its gear (m->actuator_gear[6·outadr])
   int userdata;  // address of (a, b, v_max, hold) in userdata, or -1
   int person;    // address of the person's slots in userdata, or -1
+  int has_own;   // 1 if the model carries its own person (attribute person_params)
+  mjtNum own[PERSON_NSLOT];  // that person's slots, in the userdata order
 } Input;
 
 static FwTable input_table;
 static __thread FwCached input_cache[FW_CACHE];
+
+// The model's own person: attribute person_params, PERSON_NSLOT finite numbers separated by
+// spaces in the order of the person's userdata slots (f_max first, > 0), or absent.
+static int fw_read_own_person(const mjModel* m, int instance, Input* in, char* err, int errsz) {
+  const char* text = mj_getPluginConfig(m, instance, "person_params");
+  in->has_own = 0;
+  if (!text || !text[0]) return 0;
+  const char* at = text;
+  for (int i = 0; i < PERSON_NSLOT; i++) {
+    char* end = NULL;
+    double value = strtod(at, &end);
+    if (end == at || !isfinite(value)) {
+      snprintf(err, errsz, "%s: attribute 'person_params' must hold %d finite numbers (number %d "
+               "is not one)", INPUT_NAME, PERSON_NSLOT, i + 1);
+      return -1;
+    }
+    in->own[i] = value;
+    at = end;
+  }
+  while (*at == ' ' || *at == '\t' || *at == '\n') at++;
+  if (*at != '\0') {
+    snprintf(err, errsz, "%s: attribute 'person_params' must hold %d numbers (it has more)",
+             INPUT_NAME, PERSON_NSLOT);
+    return -1;
+  }
+  if (!(in->own[P_FMAX] > 0.0)) {
+    snprintf(err, errsz, "%s: attribute 'person_params' must start with f_max > 0 (got %g)",
+             INPUT_NAME, in->own[P_FMAX]);
+    return -1;
+  }
+  in->has_own = 1;
+  return 0;
+}
 
 static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, int errsz) {
   in->actuator = -1;
@@ -121,7 +159,10 @@ static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, 
                       errsz)) {
     return -1;
   }
-  return fw_read_address(m, instance, INPUT_NAME, "person", PERSON_NSLOT, &in->person, err, errsz);
+  if (fw_read_address(m, instance, INPUT_NAME, "person", PERSON_NSLOT, &in->person, err, errsz)) {
+    return -1;
+  }
+  return fw_read_own_person(m, instance, in, err, errsz);
 }
 
 #define INPUT_FACTOR fw_stage_nstate(INPUT_NQ)  // plugin-state index of the held factor
@@ -274,11 +315,21 @@ static void fw_input_compute(const mjModel* m, mjData* d, int instance, int capa
     vmax = coef[2];
     hold = coef[3] != 0.0;
   }
+  // The person of the userdata slots (written by the package's runs), else the model's own
+  // (person_params: what an exported model carries, since mj_resetData clears userdata).
+  const mjtNum* person = NULL;
+  int active = 0;
   if (in->person >= 0 && d->userdata[in->person + P_FMAX] > 0.0) {
+    active = 1;
+    if (fw_input_finite(d, in->person, PERSON_NSLOT, "person")) person = d->userdata + in->person;
+  } else if (in->has_own) {
+    active = 1;
+    person = in->own;
+  }
+  if (active) {
     u = 0.0;
-    if (fw_input_finite(d, in->person, PERSON_NSLOT, "person")) {
-      u = fw_person_force(m, d, d->userdata + in->person, state, stage,
-                          d->actuator_length[oadr] / in->gear,
+    if (person) {
+      u = fw_person_force(m, d, person, state, stage, d->actuator_length[oadr] / in->gear,
                           d->actuator_velocity[oadr] / in->gear);
     }
     vmax = 0.0;

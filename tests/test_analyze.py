@@ -5,9 +5,15 @@ magnet-spacing error, timing jitter, missed and doubled impulses (`analyze.synth
   quadratic drag): every stroke found, none extra, each phase's work within a bound
   derived from the sensor's sampling (below) of the work `simulate` reports;
 - a person on a yo-yo strap whose strap builds up (`reference.pulley.PulleyGeometry`,
-  thickness t): the wheel's motion given in closed form (the MuJoCo plugin of this
-  geometry is not in the package yet), every rep found, the work and the peak handle
-  speed within their bounds; and the bias of analysing it as if the radius were constant.
+  thickness t): once with the wheel's motion given in closed form (smooth, so the
+  sensor's errors alone are measured), every rep found, the work and the peak handle
+  speed within their bounds, and the bias of analysing it as if the radius were constant;
+  and once run in MuJoCo (`simulate` with the closed-loop person, `drive = "person"`, on
+  the strap plugin's build-up geometry and the anchor's half turn), every rep found and
+  each phase's work and the peak handle speed within the bound derived from the run.
+
+The analysis's times start at the stream's first impulse (`make_impulses`): a run's time
+is the analysis's plus that impulse's time.
 
 Bound on a phase's work. The analysis takes W = ½I(ω̄_b² − ω̄_a²) + ∫τ_loss·ω̄ dt with ω̄ the
 per-revolution speed. ω̄ = 2π/Δt over a window of one revolution (T = 2π/ω s) differs
@@ -65,15 +71,16 @@ def test_every_stroke_found_and_its_work_within_the_derived_bound(rower):
     res = analyze(imp, inertia=dev.inertia, losses=Losses(drag=dev.drag))
     assert len(res.rows) == len(starts)                         # every stroke, none extra
     for row, s in zip(res.rows, starts):                        # each starts in its own drive
-        assert s - 0.1 <= row["t_start_s"] <= s + 0.8
+        assert s - 0.1 <= row["t_start_s"] + t[0] <= s + 0.8
     sp = res.speed
+    t0 = t[0]                          # the analysis's time 0 is the first impulse
     # simulate's user work over the analysis's own phase times, and the bound on the difference
     cum = np.concatenate(([0.0], np.cumsum(traj.P[:-1] * np.diff(traj.t))))
     d2w = np.gradient(np.gradient(traj.omega, traj.t), traj.t)
     for row, rep in zip(res.rows, res.reps):
         for (a, b), key, sign in (((rep.start, rep.peak), "drive_work_J", 1.0),
                                   ((rep.peak, rep.end), "recovery_work_J", -1.0)):
-            ta, tb = sp.t[a], sp.t[b]
+            ta, tb = sp.t[a] + t0, sp.t[b] + t0
             truth = sign * (np.interp(tb, traj.t, cum) - np.interp(ta, traj.t, cum))
             near = [np.abs(traj.t - x) < 2 * math.pi / sp.omega[i] for x, i in ((ta, a), (tb, b))]
             dw = [_delta_omega(sp.omega[i], np.max(np.abs(d2w[m])), N, JITTER) for i, m in zip((a, b), near)]
@@ -180,6 +187,105 @@ def test_constant_radius_bias_of_a_strap_that_builds_up():
         assert 0.9 * GEOM.r0 / GEOM.wound_radius < ratio < 1.0
         assert b["con_peak_force"] > a["con_peak_force"]
         assert b["range_of_motion"] < a["range_of_motion"]      # r0 over fewer turns than wound
+
+
+# ---------------------------------------------------------------- the person in MuJoCo
+
+#: a 40 kg person's moving mass on a 20 mm shaft with a 1.5 mm strap that builds up to
+#: R_w = 31 mm over 1.2 m, the anchor's half turn at the end (the plugin's default)
+PERSON_DEV = dict(mode="strap", inertia=0.03, pulley_radius=0.02, strap_length=1.2,
+                  strap_thickness=0.0015, handle_mass=40.0, damping=2e-3, friction=0.0,
+                  strap_stiffness=2e5, strap_damping=8000.0)
+
+
+@pytest.fixture(scope="module")
+def person_run():
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.params import Device, Simulation
+    from flywheel_mj.person import Person
+    dev = Device(**PERSON_DEV)
+    traj = simulate(dev, Person(reps=4), Simulation(t_end=9.0))
+    # the sensor counts turns whichever way the wheel goes: its angle is the path ∫|ω| dt
+    path = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(traj.theta)))))
+    times = impulse_times(traj.t, path, np.abs(traj.omega), N, magnets=MAGNETS, jitter=JITTER,
+                          seed=7, missed=(100,), doubled=(150,))
+    res = analyze(make_impulses(times, N), inertia=dev.inertia, losses=Losses(damping=dev.damping),
+                  geometry=dev.geometry)
+    return dev, traj, path, times, res
+
+
+def test_a_person_in_mujoco_every_rep_and_its_work_within_the_bound(person_run):
+    """The wheel's work per phase against the run's own: from the wheel's reversal (at rest)
+    to the analysis's peak time t_p, ½Iω(t_p)² + ∫bω² dt; from t_p to the next reversal,
+    ½Iω(t_p)² − ∫bω² dt. At the anchor's turnaround the strap catches the 40 kg handle
+    (the tension rises to ~14 kN for ~20 ms) and ω spikes within less than a revolution, so
+    the curvature bound of the closed-form case (|ω''|·T²/24) does not hold; the bound on
+    |ω̄ − ω(t_p)| is instead the revolution average's own deviation, measured on the run:
+    the window of one revolution about t_p (in the sensor's angle), 2π/(t(φ+π) − t(φ−π)),
+    against ω(t_p), plus the jitter 4√2·σ·ω/T. The work is then off by I·ω·δω and the loss
+    integral by b·2ω·δω over the phase plus the first and last revolution near rest."""
+    dev, traj, path, times, res = person_run
+    t, w, sp = traj.t, np.abs(traj.omega), res.speed
+    reversals = list(t[np.flatnonzero(np.sign(traj.omega[1:]) != np.sign(traj.omega[:-1]))])
+    assert len(res.rows) == 4 and len(reversals) == 4        # every rep, none extra
+    reversals.append(t[-1])
+    cum = np.concatenate(([0.0], np.cumsum(0.5 * dev.damping * (w[1:] ** 2 + w[:-1] ** 2) * np.diff(t))))
+    loss = lambda a, b: float(np.interp(b, t, cum) - np.interp(a, t, cum))   # noqa: E731
+    for k, (row, rep) in enumerate(zip(res.rows, res.reps)):
+        t_p, w_bar = sp.t[rep.peak] + times[0], sp.omega[rep.peak]
+        assert reversals[k] <= row["t_start_s"] + times[0] < t_p < reversals[k + 1]
+        w_p = float(np.interp(t_p, t, w))
+        con_true = 0.5 * dev.inertia * w_p ** 2 + loss(reversals[k], t_p)
+        ecc_true = 0.5 * dev.inertia * w_p ** 2 - loss(t_p, reversals[k + 1])
+        phi = float(np.interp(t_p, t, path))
+        window = float(np.interp(phi + math.pi, path, t) - np.interp(phi - math.pi, path, t))
+        T = 2 * math.pi / w_bar
+        dw = abs(2 * math.pi / window - w_p) + 4 * math.sqrt(2) * JITTER * w_bar / T
+        span = reversals[k + 1] - reversals[k]
+        bound = dev.inertia * w_bar * dw + dev.damping * (2 * w_bar * dw * span + 4 * math.pi * w_bar)
+        assert abs(row["con_work"] - con_true) <= bound, (k, row["con_work"], con_true, bound)
+        assert abs(row["ecc_work"] - ecc_true) <= bound, (k, row["ecc_work"], ecc_true, bound)
+        assert bound < 0.05 * con_true                   # and the bound is a check: under 5%
+
+
+def test_a_person_in_mujoco_peak_handle_speed_within_the_bound(person_run):
+    """The strap's speed |p′(θ)·ω| (the handle's, but for the strap's stretch rate) peaks
+    near the end of the pull. The analysis takes it at its samples, one impulse spacing
+    Δt = T/N apart: off by the speed error R·δω (δω as above, the largest over the rep's
+    samples near the peak); the angle's placement: the analysis puts its ω̄ peak at the
+    turnaround θ_end + π/2, but on this run ω̄ peaks before it (the spike of the catch is
+    shorter than a revolution), Δθ = |θ(t_p) − θ_end − π/2| earlier, measured on the run
+    (plus the window's 2π/N), so p′ is off by |p″|·(Δθ + 2π/N) with p″ = κ on the drum,
+    where this peak lies; and the peak falling between samples, max|dv/dt|·Δt/2, with
+    dv/dt measured on the run."""
+    dev, traj, path, times, res = person_run
+    g, t, sp = dev.geometry, traj.t, res.speed
+    v = np.abs(g.payout(traj.theta)[1] * traj.omega)
+    dvdt = np.abs(np.gradient(v, t))
+    reversals = list(t[np.flatnonzero(np.sign(traj.omega[1:]) != np.sign(traj.omega[:-1]))]) + [t[-1]]
+    for k, (row, rep) in enumerate(zip(res.rows, res.reps)):
+        sel = (t >= reversals[k]) & (t < reversals[k + 1])
+        i = np.flatnonzero(sel)[np.argmax(v[sel])]
+        near = np.abs(t - t[i]) < 2 * 2 * math.pi / sp.omega[rep.peak]
+        samples = np.arange(rep.start, rep.end + 1)
+        ts = sp.t[samples] + times[0]
+        around = samples[np.abs(ts - t[i]) < 2 * 2 * math.pi / sp.omega[rep.peak]]
+        dws = []
+        for j in around:
+            tj = sp.t[j] + times[0]
+            phi = float(np.interp(tj, t, path))
+            window = float(np.interp(phi + math.pi, path, t) - np.interp(phi - math.pi, path, t))
+            dws.append(abs(2 * math.pi / window - np.interp(tj, t, np.abs(traj.omega))))
+        T = 2 * math.pi / sp.omega[rep.peak]
+        dw = max(dws) + 4 * math.sqrt(2) * JITTER * sp.omega[rep.peak] / T
+        # the peak is on the drum (either side), a turn or more away from the half turn
+        assert abs(traj.theta[i] - g.theta_end - math.pi / 2) > math.pi / 2 + 2 * math.pi
+        t_p = sp.t[rep.peak] + times[0]
+        placed = abs(float(np.interp(t_p, t, traj.theta)) - (g.theta_end + math.pi / 2))
+        vb = (g.wound_radius * dw + sp.omega[rep.peak] * g.kappa * (placed + 2 * math.pi / N)
+              + np.max(dvdt[near]) * T / N / 2)
+        assert abs(row["peak_handle_speed"] - v[i]) <= vb, (k, row["peak_handle_speed"], v[i], vb)
+        assert vb < 0.1 * v[i]                           # and the bound is a check: under 10%
 
 
 # ---------------------------------------------------------------- bad input

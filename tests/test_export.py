@@ -29,7 +29,8 @@ REPLAY = textwrap.dedent("""
     out = {"theta": [d.qpos[hinge.qposadr[0]]], "omega": [d.qvel[hinge.dofadr[0]]],
            "x_handle": [d.qpos[slide.qposadr[0]]], "v_handle": [d.qvel[slide.dofadr[0]]]}
     for k in range(len(data) - 1):
-        d.ctrl[u] = col[column][k]
+        if column != "-":                  # "-": no ctrl (the model's own person drives)
+            d.ctrl[u] = col[column][k]
         mujoco.mj_step(m, d)
         out["theta"].append(d.qpos[hinge.qposadr[0]]); out["omega"].append(d.qvel[hinge.dofadr[0]])
         out["x_handle"].append(d.qpos[slide.qposadr[0]]); out["v_handle"].append(d.qvel[slide.dofadr[0]])
@@ -58,7 +59,8 @@ def replay(tmp_path, assignments, mode, via_cli=True):
     assert main(["export", *sets, "--out", str(export)]) == 0
     script = tmp_path / "replay.py"
     script.write_text(REPLAY)
-    actuator, column = ("user_force", "F_user") if mode == "strap" else ("user_torque", "tau_user")
+    actuator, column = {"strap": ("user_force", "F_user"), "person": ("user_force", "-"),
+                        "rigid": ("user_torque", "tau_user")}[mode]
     out = subprocess.run([sys.executable, str(script), str(export / "scene.xml"),
                           str(run / "trajectory.csv"), actuator, column],
                          capture_output=True, text=True, check=True, cwd=tmp_path).stdout
@@ -66,6 +68,11 @@ def replay(tmp_path, assignments, mode, via_cli=True):
     assert lines.pop("callbacks") == "None None"
     return {name: float(value) for name, value in lines.items()}, np.loadtxt(
         run / "trajectory.csv", delimiter=",", skiprows=1)
+
+
+#: the squat-like device of tests/test_person.py, for the person's case
+PERSON_DEVICE = ["mode=strap", "inertia=0.05", "pulley_radius=0.015", "strap_length=0.5",
+                 "handle_mass=40", "strap_stiffness=2e5", "strap_damping=8000"]
 
 
 @pytest.mark.parametrize("case,assignments,mode", [
@@ -78,11 +85,13 @@ def replay(tmp_path, assignments, mode, via_cli=True):
     ("strap: a strap that builds up", ["mode=strap", "strap_thickness=0.004"], "strap"),
     ("strap: a cone", ["mode=strap", "wound_radius=0.08"], "strap"),
     ("strap: the textbook kink", ["mode=strap", "turnaround=kink"], "strap"),
+    ("strap: the person, in the model, no ctrl", [*PERSON_DEVICE, "drive=person", "reps=2",
+                                                  "t_end=3"], "person"),
 ])
 def test_exported_model_reproduces_simulate_bit_for_bit(tmp_path, case, assignments, mode):
     diffs, data = replay(tmp_path, assignments, mode, via_cli=not any(
         a.split("=")[0] in WINDING for a in assignments))
-    expected = {"theta", "omega"} | ({"x_handle", "v_handle"} if mode == "strap" else set())
+    expected = {"theta", "omega"} | ({"x_handle", "v_handle"} if mode != "rigid" else set())
     assert set(diffs) == expected
     assert all(v == 0.0 for v in diffs.values()), (case, diffs)
     assert np.max(np.abs(data[:, 2])) > 1.0  # the wheel moved (ω column, rad/s)
@@ -93,6 +102,10 @@ def test_exported_model_reproduces_simulate_bit_for_bit(tmp_path, case, assignme
         assert np.count_nonzero(side[1:] != side[:-1]) >= 3, case
         tension = np.genfromtxt(tmp_path / "run" / "trajectory.csv", delimiter=",", names=True)["strap_tension"]
         assert np.any(tension == 0.0) and np.any(tension > 10.0)  # slack and taut phases
+    if mode == "person":  # the model's own person pulled the strap out and back, twice
+        x = np.genfromtxt(tmp_path / "run" / "trajectory.csv", delimiter=",", names=True)["x_handle"]
+        out = (x[1:] > 0.4) & (x[:-1] <= 0.4)
+        assert np.count_nonzero(out) == 2, case
 
 
 #: the winding keys of the cases above, and their types

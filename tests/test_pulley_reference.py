@@ -145,8 +145,8 @@ def test_the_wheel_is_stopped_through_the_fully_wound_strap():
     t = np.arange(0, 1.0, 1e-4)
     sol = solve_strap(dev, zero_profile(), t, x0=float(g.payout(th0)[0]), theta0=th0, omega0=20.0)
     kinds = [k for _, k in sol.events]
-    assert "housing" in kinds and sol.stop_force.max() > 0.0
-    on, off = (dict((k, te) for te, k in sol.events)[k] for k in ("housing", "housing off"))
+    assert "end_stop" in kinds and sol.stop_force.max() > 0.0
+    on, off = (dict((k, te) for te, k in sol.events)[k] for k in ("end_stop", "end_release"))
     reverse = [te for te, k in sol.events if k == "reverse"]
     assert len(reverse) == 1 and on < reverse[0] < off
     assert sol.theta.max() > g.span                 # stretched past the full wind
@@ -275,7 +275,7 @@ def test_fast_path_equals_the_plain_integration(input_mode, turnaround):
     assert np.allclose([t for t, _ in fast.events], [t for t, _ in plain.events], rtol=0, atol=1e-9)
     for name in ("x", "v", "theta", "omega", "work", "dissipated_axle", "work_stop", "tension"):
         assert rel_err(getattr(fast, name), getattr(plain, name)) < 1e-9, name
-    assert "housing" in {k for _, k in fast.events}
+    assert "end_stop" in {k for _, k in fast.events}
 
 
 def test_a_strap_too_short_is_refused_at_once():

@@ -187,7 +187,7 @@ def test_energy_balance_closes(seed_runs, model):
         assert d[0] == 0.0 and np.all(np.diff(d) >= -1e-12 * scale)
     assert sol.turnarounds.size == 2 and sol.stuck.any()
     kinds = {kind for _, kind in sol.events}
-    assert {"turnaround", "release", "reverse"} <= kinds
+    assert {"turnaround", "breakaway", "reverse"} <= kinds
     if model == "tension":
         assert sol.slack.any() and {"slack", "taut"} <= kinds
         assert np.all(sol.tension >= 0.0) and np.all(sol.tension[sol.slack] == 0.0)

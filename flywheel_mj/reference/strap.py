@@ -97,9 +97,10 @@ class StrapSolution:
 
     turnarounds: times θ crossed the turnaround (θ_end for the kink, θ_end + π/2 for the
     anchor) (s). events: (time s, kind) of every physical switch, kind in "taut", "slack",
-    "turnaround", "join" (a piece of the law changes formula), "housing" (the stop takes
-    the handle), "housing off", "stop" (the wheel sticks), "release", "reverse" (ω passes
-    0 slipping); n_events = len(events). nfev: right-hand-side evaluations; n_phases: ODE
+    "turnaround", "join" (a piece of the law changes formula), "end_stop" (the stop takes
+    the handle), "end_release", "stop" (the wheel sticks), "breakaway", "reverse" (ω passes
+    0 slipping), the names `flywheel_mj.events` gives the same switches in MuJoCo;
+    n_events = len(events). nfev: right-hand-side evaluations; n_phases: ODE
     phases integrated; n_fast: held steps taken by the matrix exponential.
     """
 
@@ -312,7 +313,7 @@ def _event_set(P, ph, y0, force_at):
         if ph.stuck and taut:                            # |p′ T| = τ_c
             for sign in (1.0, -1.0):
                 items.append((lambda Y, F, g, p1, sign=sign: tc - sign * g * p1
-                              + hy * (p10 * g_scale + tc), "release", 0))
+                              + hy * (p10 * g_scale + tc), "breakaway", 0))
         elif not ph.stuck:
             items.append((lambda Y, F, g, p1: ph.sf * Y[3] + hy * w, "stop", 0))
     if P.switching:
@@ -464,7 +465,7 @@ def _after_event(P, ph, event, y, F):
         ph.stuck, ph.sf = _friction_state(P, ph, y)
         if not ph.stuck:
             kind = "reverse"
-    elif kind == "release":
+    elif kind == "breakaway":
         tau_s = _kinematics(P, ph, y)[3] * _tension(P, ph, _kinematics(P, ph, y)[2])
         ph.stuck, ph.sf = False, math.copysign(1.0, tau_s)
     T = _tension(P, ph, _kinematics(P, ph, y)[2])
@@ -477,7 +478,7 @@ def _after_event(P, ph, event, y, F):
     elif ph.stop:                                  # T may jump (a kink): the stop may let go
         ph.stop = _stop_margin(P, ph, y, F, T) > 0.0
     if kind in ("push", "lift", "ease", "contact", "rise"):
-        kind = None if ph.stop == was_stop else ("housing" if ph.stop else "housing off")
+        kind = None if ph.stop == was_stop else ("end_stop" if ph.stop else "end_release")
     return ph, kind
 
 
