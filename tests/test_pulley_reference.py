@@ -173,6 +173,22 @@ def test_the_wheel_is_stopped_through_the_fully_wound_strap():
     assert np.max(np.abs(sol.energy_residual)) < 1e-9 * e0
 
 
+def test_a_wheel_rewinding_through_the_full_wind_crosses_the_join_at_zero():
+    """The strap workout on a cone narrowing as it winds (wound_radius 0.08 m < r0 0.12 m):
+    at 4.81 s the handle is in the stop and the wheel still turns back through θ = 0, the
+    join of the drum with the law past the full wind. A join is located in time to a few
+    ulp of t, so θ lies within |ω|·ulp(t) of it either side; at θ = 0 the angle's own
+    rounding scale is ~0, and without the tie of |ω|·ulp(t) the two pieces handed the
+    state back and forth until the reference gave up ("no progress at t = 4.8057 s")."""
+    t = np.arange(0, 5001) * 1e-3
+    pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0))
+    sol = solve_strap(Device(mode="strap", wound_radius=0.08), pulls, t, input="held", dt=1e-3)
+    assert sol.theta.min() < -0.05                   # past the full wind, stretched in the stop
+    assert "join" in [k for te, k in sol.events if 4.80 < te < 4.81]
+    e0 = float(np.max(sol.kinetic_wheel))
+    assert np.max(np.abs(sol.energy_residual)) < 1e-9 * e0
+
+
 # ---------------------------------------------------------------- the turnaround
 
 @pytest.mark.parametrize("v0,anchor_kN,kink_kN", [(0.8, 2.0, 12.8), (1.5, 6.2, 24.0), (2.5, 14.7, 40.0)])

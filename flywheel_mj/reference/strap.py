@@ -61,6 +61,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import DOP853
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+from scipy.integrate._ivp.rk import rk_step as _rk_step
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
@@ -283,13 +285,15 @@ _HYSTERESIS = 32 * np.finfo(float).eps     # relative to the rounding scale of e
 _X_TIE = 1e-13
 
 
-def _event_set(P, ph, y0, force_at):
+def _event_set(P, ph, y0, force_at, t0: float = 0.0):
     """The surfaces bounding a phase: (fn, kinds), fn(Y (8, n), t (n,)) -> e (n_ev, n).
 
     The phase lies where e > 0 and is left where e falls below 0. Each surface f(y) = 0
     enters as e = side·f + δ, δ = 32 ulp of the magnitudes f is computed from: right after
     an event the state sits on the surface, and the rounding of f there must not read as a
-    crossing back.
+    crossing back. A join of the winding law is located in time to a few ulp of t0 (the
+    phase's start, s), so θ lies within |ω|·ulp(t) of it on either side: its δ adds 32 of
+    those (it decides where the join is θ = 0, the full wind, whose own ulp is ~0).
     """
     k, c, tc = P.k, P.c, P.tc
     seg = P.segs[ph.seg]
@@ -304,11 +308,14 @@ def _event_set(P, ph, y0, force_at):
     # each surface as f(Y, F, g, p′): the state columns Y, the input F(t), k s + c ṡ and
     # the lever arm at Y, the last three computed once per call
     if not ph.stuck:
+        th_tie = 32.0 * float(np.spacing(max(abs(t0), 1.0))) * w
         if math.isfinite(seg.lo):
             kind = P.segs[ph.seg - 1].kind_hi
-            items.append((lambda Y, F, g, p1, lo=seg.lo: Y[2] - lo + hy * (abs(lo) + th), kind, -1))
+            items.append((lambda Y, F, g, p1, lo=seg.lo: Y[2] - lo + hy * (abs(lo) + th) + th_tie,
+                          kind, -1))
         if math.isfinite(seg.hi):
-            items.append((lambda Y, F, g, p1, hi=seg.hi: hi - Y[2] + hy * (abs(hi) + th), seg.kind_hi, 1))
+            items.append((lambda Y, F, g, p1, hi=seg.hi: hi - Y[2] + hy * (abs(hi) + th) + th_tie,
+                          seg.kind_hi, 1))
     if tc > 0.0:
         if ph.stuck and taut:                            # |p′ T| = τ_c
             for sign in (1.0, -1.0):
@@ -547,7 +554,7 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
 
     Returns (t_end, y_end, kind of the event ending it or None, nfev).
     """
-    fn, kinds = _event_set(P, ph, y0, force)
+    fn, kinds = _event_set(P, ph, y0, force, t0)
     start = fn(y0[:, None], np.array([t0]))[:, 0]
     if (start < 0.0).any():                          # not on the phase's side: leave now
         return t0, y0.copy(), kinds[int(np.argmin(start))], 0
@@ -598,6 +605,31 @@ def _may_cross(fn, y0, y1, f0, f1, ta, tb):
     return bool((lo <= 0.0).any())
 
 
+# DOP853's tableau, as scipy's `DOP853` steps with it (the first step of `_run_phase`)
+_DOP_A = _dop853.A[:_dop853.N_STAGES, :_dop853.N_STAGES]
+_DOP_B, _DOP_C = _dop853.B, _dop853.C[:_dop853.N_STAGES]
+_DOP_E3, _DOP_E5 = _dop853.E3, _dop853.E5
+
+
+def _one_dop853_step(fun, t0, y0, t1, rtol, atol):
+    """The first step of scipy's `DOP853` from (t0, y0) with first_step = t1 − t0 and t_bound
+    = t1, taken as that solver takes it (the same tableau, stage times, error norm and
+    acceptance test), without building the solver: (f0, y1, f1) if the step reaches t1 and
+    is accepted, else None (the solver would shrink it and go on)."""
+    h = t1 - t0
+    if t0 + h != t1 or h < 10 * abs(np.nextafter(t0, np.inf) - t0):
+        return None
+    f0 = fun(t0, y0)
+    K = np.empty((_dop853.N_STAGES + 1, y0.size))
+    y1, f1 = _rk_step(fun, t0, y0, f0, h, _DOP_A, _DOP_B, _DOP_C, K)
+    scale = atol + np.maximum(np.abs(y0), np.abs(y1)) * rtol
+    err5 = np.dot(K.T, _DOP_E5) / scale
+    err3 = np.dot(K.T, _DOP_E3) / scale
+    e5, e3 = np.linalg.norm(err5) ** 2, np.linalg.norm(err3) ** 2
+    norm = 0.0 if e5 == 0 and e3 == 0 else abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * y0.size)
+    return (f0, y1, f1) if norm < 1 else None
+
+
 class _Run:
     """The event-driven integration, shared by both inputs: phases, events, counters."""
 
@@ -609,6 +641,36 @@ class _Run:
         self.nfev = self.n_phases = self.zero_run = 0
         self.entered: str | None = None
         self.t_phase = 0.0
+
+    def one_step(self, a, c, force) -> bool:
+        """[a, c] as `stretch` integrates it when its first DOP853 step covers it with no
+        event function near 0 and no output inside (a held step, or an output step, off the
+        linear pieces): that step taken alone (`_one_dop853_step`), the same numbers and
+        counters without the solver's set-up and dense output. False (nothing changed)
+        where `stretch` is needed."""
+        P, ph, y, out = self.P, self.ph, self.y, self.out
+        if c - a > P.max_step or self.n_phases >= _MAX_PHASES:
+            return False
+        if out.i < out.t.size and a < out.t[out.i] < c:
+            return False
+        fn, _ = _event_set(P, ph, y, force, a)
+        if (fn(y[:, None], np.array([a]))[:, 0] < 0.0).any():
+            return False
+        rhs = _make_rhs(P, ph, force)
+        step = _one_dop853_step(rhs, a, y, c, self.rtol, self.atol)
+        if step is None:
+            return False
+        f0, y_new, f1 = step
+        if _may_cross(fn, y, y_new, f0, f1, a, c):
+            return False
+        out.put(ph, a, y)
+        self.n_phases += 1
+        self.nfev += 1 + _dop853.N_STAGES                 # f0, then the 12 of the step
+        if ph.stuck:                                      # exact: θ, ω, D_a do not move
+            y_new[2], y_new[3], y_new[6] = y[2], 0.0, y[6]
+        self.zero_run = 0
+        self.y = y_new
+        return True
 
     def stretch(self, a, c, force, until_linear=False):
         """Integrate [a, c] with the force function `force` (no breakpoint inside); with
@@ -815,7 +877,8 @@ class _Fast:
                 run.y = y_new
                 self.n_fast += 1
                 return
-        run.stretch(t0, t1, force)
+        if not run.one_step(t0, t1, force):
+            run.stretch(t0, t1, force)
 
 
 def _constant(F):
