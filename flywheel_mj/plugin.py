@@ -53,7 +53,7 @@ def library_path() -> Path:
                 return path
     raise PluginUnavailable(
         f"the flywheel-mj engine plugin is not built (no _plugin*.so in {here}): "
-        "reinstall with `pip install -e .` (needs a C compiler)")
+        "reinstall with `pip install .` (needs a C compiler)")
 
 
 def load() -> ctypes.CDLL:
@@ -74,7 +74,7 @@ def load() -> ctypes.CDLL:
         built = int(lib.flywheel_mj_plugin_abi())
         raise PluginUnavailable(
             f"the flywheel-mj plugin was compiled against MuJoCo {_version(built)} but MuJoCo "
-            f"{_running_version(lib)} is running: reinstall flywheel-mj (pip install -e .)")
+            f"{_running_version(lib)} is running: reinstall flywheel-mj (pip install .)")
     _handle = lib
     return lib
 

@@ -5,7 +5,8 @@
 # with the test, notebook, dask and docs extras into a fresh venv, and runs there ruff and
 # mypy on the installed package, pytest on the checkout's tests/ and then the documentation
 # build (scripts/build_docs.py: Sphinx with warnings as errors, the site's local links
-# checked, into the temporary folder), all from a folder outside the checkout, so that
+# checked, into the temporary folder; its validation table from the suite's own full
+# `validate` report), all from a folder outside the checkout, so that
 # `flywheel_mj` (in the tests and in every process they start) is the venv's installed copy,
 # never the checkout's folder. FLYWHEEL_MJ_TEST_INSTALLED=1 tells tests/test_wheel.py to
 # compare that install with `git ls-files flywheel_mj models plugin` and to check that the
@@ -64,10 +65,13 @@ for arg in "$@"; do
     args+=("$arg")
 done
 [[ $paths == 1 ]] || args+=("$root/tests")
-FLYWHEEL_MJ_TEST_INSTALLED=1 "$venv/pytest" --rootdir "$root" -c "$root/pyproject.toml" \
+FLYWHEEL_MJ_TEST_INSTALLED=1 FLYWHEEL_MJ_KEEP_VALIDATION="$work/validation.json" "$venv/pytest" --rootdir "$root" -c "$root/pyproject.toml" \
     -p no:cacheprovider "${args[@]}"
 
 if [[ $# == 0 ]]; then
     echo "== the documentation site, built with warnings as errors, its local links checked"
-    "$venv/python" "$root/scripts/build_docs.py" --out "$work/site"
+    # the full report of the suite's validation run (tests/test_cli.py keeps it), not a second run
+    reuse=()
+    [[ -f "$work/validation.json" ]] && reuse=(--validation "$work/validation.json")
+    "$venv/python" "$root/scripts/build_docs.py" --out "$work/site" "${reuse[@]}"
 fi

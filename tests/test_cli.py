@@ -2,6 +2,8 @@
 
 import csv
 import json
+import os
+import shutil
 import subprocess
 import sys
 
@@ -105,6 +107,9 @@ def test_validate_passes_and_writes_json(tmp_path, capsys, monkeypatch, validati
     assert report["passed"] and len(report["rows"]) == n
     assert {r["events"] for r in report["rows"]} == {"locate", "off"}
     assert f"{n} rows passed, 0 failed" in capsys.readouterr().out
+    keep = os.environ.get("FLYWHEEL_MJ_KEEP_VALIDATION")   # scripts/test.sh: for the docs build
+    if keep:
+        shutil.copyfile(path, keep)
 
 
 def test_render_writes_a_gif_next_to_the_run(tmp_path):
@@ -135,7 +140,6 @@ def test_render_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, extra, ne
 
 
 def test_an_invalid_gl_backend_is_one_line_and_exit_2(tmp_path):
-    import os
     env = {**os.environ, "MUJOCO_GL": "bogus"}
     proc = subprocess.run([sys.executable, "-m", "flywheel_mj", "simulate", "--out", str(tmp_path / "o")],
                           capture_output=True, text=True, env=env)

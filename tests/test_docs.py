@@ -287,7 +287,10 @@ def test_validation_table_rows_come_from_the_report():
                max_rel_omega=1.3e-13, max_rel_kinetic=2.2e-13, balance_residual=2.3e-13, order=None,
                passed=False)
     text = flywheel_docs.validation_markdown({"rows": [row], "passed": False})
-    assert text.startswith("0 rows passed, 1 failed.")
+    assert text.startswith("Made from `flywheel-mj validate --quick --json`")   # no order: quick
+    assert "0 rows passed, 1 failed." in text.splitlines()[0]
+    full = flywheel_docs.validation_markdown({"rows": [{**row, "order": 4.01}], "passed": False})
+    assert full.startswith("Made from the full `flywheel-mj validate --json`")
     assert "| seed | rk4 | held | locate | 3.000e-12 | 1.30e-13 | 2.20e-13 | 2.3e-13 | — | **FAILED** |" in text
 
 

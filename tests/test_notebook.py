@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "flywheel.ipynb"
-_EXTRA = 'install the notebook extra: pip install -e ".[notebook]"'
+_EXTRA = 'install the notebook extra: pip install ".[notebook]"'
 
 nbformat = pytest.importorskip("nbformat", reason=f"nbformat is not installed; {_EXTRA}")
 nbclient = pytest.importorskip("nbclient", reason=f"nbclient is not installed; {_EXTRA}")

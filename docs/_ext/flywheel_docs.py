@@ -8,7 +8,8 @@
   descriptions of the person from its ``#:`` field comments, the rest from `WORKOUT_NOTES`
   below, where the code holds no description);
 - the validation table (``_generated/validation.md``), from ``flywheel-mj validate --quick
-  --json`` run at build time (or the JSON file named by ``FLYWHEEL_MJ_DOCS_VALIDATION``);
+  --json`` run at build time, or the JSON file named by ``FLYWHEEL_MJ_DOCS_VALIDATION`` (the
+  full report of the suite's own run, in ``scripts/test.sh``); its first line says which;
 - the benchmark figures (``_generated/bench.md``), from the JSON records that
   ``scripts/bench_record.py`` writes into ``docs/bench/``;
 
@@ -219,7 +220,11 @@ def _num(value, spec: str) -> str:
 def validation_markdown(report: dict) -> str:
     rows = report["rows"]
     failed = [r for r in rows if not r["passed"]]
-    lines = [f"{len(rows) - len(failed)} rows passed, {len(failed)} failed.", "",
+    full = any(r.get("order") is not None for r in rows)
+    made = ("the full `flywheel-mj validate --json`, with the convergence order of every row"
+            if full else "`flywheel-mj validate --quick --json`, without the order runs (the "
+            "`order` column empty)")
+    lines = [f"Made from {made}: {len(rows) - len(failed)} rows passed, {len(failed)} failed.", "",
              "| scenario | integrator | input | events | max\\|Δω\\| rad/s | rel ω | rel K | balance J | order | result |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

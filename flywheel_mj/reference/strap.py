@@ -882,7 +882,8 @@ class _Fast:
 
 
 def _constant(F):
-    return lambda t: F if np.ndim(t) == 0 else np.full(np.shape(t), F)
+    # a scalar t (a Python or NumPy float: the solver's stage times) first, without np.ndim
+    return lambda t: F if isinstance(t, float) or np.ndim(t) == 0 else np.full(np.shape(t), F)
 
 
 def _held_fast(run, P, held, dt, n_steps, out):
