@@ -14,7 +14,10 @@ the order of the force-velocity profiles measured in loaded squat jumps (about 3
 default, Hill's hyperbola with curvature a/F0 = 0.25 as an option (Hill 1938); an eccentric
 limit of 1.3 f_max (eccentric strength exceeds concentric by 20-40% in most reports); braking
 from the turnaround (brake_onset = 1; a smaller onset lets the strap draw the handle back
-freely first); 7 reps without rest, as flywheel sets are done.
+freely first); 7 reps without rest, as flywheel sets are done. The force takes no time to
+rise or fall by default (force_rise_time = force_fall_time = 0: the laws at once); given, it
+follows a first-order activation towards each phase's law (plugin/input.c), the rate of
+force development that a real pull has.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from .params import USER_FORCE_RANGE, ParameterError, check_integer, check_numbe
 #: models/flywheel.xml; a test pins it), and their order (plugin/input.c, P_*).
 PERSON_USERDATA = 10
 SLOTS = ("f_max", "v_max", "hill", "onset", "eccentric", "m_eff", "x_stop", "rest", "reps",
-         "fatigue", "length", "start", "shape")
+         "fatigue", "length", "start", "shape", "rise", "fall")
 #: The phases in the plugin state (plugin/input.c, PH_*).
 REST, CONCENTRIC, RELEASE, BRAKE, DONE = range(5)
 PHASE_NAMES = ("rest", "concentric", "release", "brake", "done")
@@ -56,6 +59,11 @@ class Person:
     #: c of the strength curve over the range, force × max(0, 1 + c·(2x/L − 1)): 0 flat,
     #: > 0 stronger towards full extension (as in a squat), < 0 stronger at the start
     strength_curve: float = 0.0
+    #: s, the time constant of the force's first-order rise at the start of a pull and of a
+    #: brake (the rate of force development); 0: at once
+    force_rise_time: float = 0.0
+    #: s, the time constant of its fall after the pull and after the brake; 0: at once
+    force_fall_time: float = 0.0
 
     def __post_init__(self):
         lo, hi = 0.0, USER_FORCE_RANGE[1]
@@ -70,6 +78,8 @@ class Person:
             "fatigue_per_rep": dict(low=0.0, high=1.0),
             "start": dict(low=0.0, high=1e5, unit="s"),
             "strength_curve": dict(low=-1.0, high=1.0),
+            "force_rise_time": dict(low=0.0, high=10.0, unit="s"),
+            "force_fall_time": dict(low=0.0, high=10.0, unit="s"),
         }
         for name, kw in checks.items():
             object.__setattr__(self, name, check_number(name, getattr(self, name), **kw))
@@ -94,7 +104,8 @@ class Person:
                       onset=self.brake_onset, eccentric=self.eccentric_factor, m_eff=m_eff,
                       x_stop=self.stop_margin, rest=self.rest, reps=float(self.reps),
                       fatigue=self.fatigue_per_rep, length=device.strap_length, start=self.start,
-                      shape=self.strength_curve)
+                      shape=self.strength_curve, rise=self.force_rise_time,
+                      fall=self.force_fall_time)
         return np.array([values[name] for name in SLOTS])
 
     def replace(self, **changes) -> "Person":

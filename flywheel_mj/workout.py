@@ -20,7 +20,7 @@ EFFORT_KEYS = ("profile_file", "fatigue_per_rep", "fatigue_rate", "recovery_rate
 #: Keys of the person (`drive = "person"`, `flywheel_mj.person.Person`), beside reps, rest
 #: and fatigue_per_rep.
 PERSON_KEYS = ("f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor",
-               "stop_margin", "strength_curve")
+               "stop_margin", "strength_curve", "force_rise_time", "force_fall_time")
 #: The body shown doing the workout in a clip (`flywheel_mj.body`; render only).
 BODIES = ("none", "row", "squat")
 WORKOUT_KEYS = ("profile", *PULSE_KEYS, *EFFORT_KEYS, *PERSON_KEYS, "body")

@@ -47,6 +47,14 @@
 //                the handle is at rest (v ≥ −v_max/100) or at x_stop: the rep is complete;
 //   rest         F = 0 for `rest` s, then the next rep; after `reps` reps, F = 0 for good.
 //
+// The force takes time (rise_time τr, fall_time τf, s; 0: at once): each law above is scaled
+// by an activation a(t) that follows first-order dynamics towards 1 in the concentric and
+// brake phases (τr) and towards 0 in the others (τf), a = a_target + (a_sw − a_target)·
+// exp(−(t − t_sw)/τ) from its value a_sw at the last phase switch t_sw, so it is continuous
+// at every switch and smooth (an explicit function of time) within a step. While it fades
+// after the concentric phase (release), it scales the concentric law: the person still
+// pulls while the strap turns the handle back. With τ = 0, a is 1 or 0 (the laws as above).
+//
 // The phase (and the rep's farthest x) changes only at a step's start: the first stage of
 // a step by the stage counter (stage.h), so it is constant over the step's RK4 stages; and
 // only once per start time, so an extra evaluation of the same start (an mj_forward before
@@ -70,7 +78,7 @@ static const char* input_attributes[] = {"userdata", "person", "person_params"};
 // The person's userdata slots, from the "person" address.
 enum {
   P_FMAX, P_VMAX, P_HILL, P_ONSET, P_ECC, P_MEFF, P_XSTOP, P_REST, P_REPS, P_FATIGUE,
-  P_LENGTH, P_START, P_SHAPE, PERSON_NSLOT
+  P_LENGTH, P_START, P_SHAPE, P_RISE, P_FALL, PERSON_NSLOT
 };
 // The person's phases.
 enum { PH_REST = 0, PH_CON = 1, PH_RELEASE = 2, PH_BRAKE = 3, PH_DONE = 4 };
@@ -172,7 +180,9 @@ static int fw_input_parse(const mjModel* m, int instance, Input* in, char* err, 
 #define PERSON_UNTIL (PERSON_PHASE + 3)            // end of the rest, s
 #define PERSON_TEVAL (PERSON_PHASE + 4)            // time of the last phase update, s
 #define PERSON_SEEN (PERSON_PHASE + 5)             // 1 once a phase update has happened
-#define INPUT_NSTATE (PERSON_PHASE + 6)
+#define PERSON_TSW (PERSON_PHASE + 6)              // time of the last phase switch, s
+#define PERSON_ASW (PERSON_PHASE + 7)              // the activation there
+#define INPUT_NSTATE (PERSON_PHASE + 8)
 
 static int fw_input_nstate(const mjModel* m, int instance) { return INPUT_NSTATE; }
 
@@ -246,6 +256,15 @@ static mjtNum clip(mjtNum x, const mjtNum* range) {
   return x < range[0] ? range[0] : (x > range[1] ? range[1] : x);
 }
 
+// The activation at time t in `phase` (header: first order from the last switch).
+static mjtNum fw_activation(const mjtNum* p, const mjtNum* state, int phase, mjtNum t) {
+  int on = phase == PH_CON || phase == PH_BRAKE;
+  mjtNum target = on ? 1.0 : 0.0, tau = on ? p[P_RISE] : p[P_FALL];
+  if (!(tau > 0.0)) return target;
+  mjtNum since = t - state[PERSON_TSW];
+  return target + (state[PERSON_ASW] - target) * exp(-(since > 0.0 ? since : 0.0) / tau);
+}
+
 // The person's phase update at a step's start (once per time), then the force at this
 // evaluation. x, v: the handle's position and velocity, m and m/s.
 static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p,
@@ -264,6 +283,7 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
   }
   if (stage == 0 && t != state[PERSON_TEVAL]) {  // a step's start, once
     state[PERSON_TEVAL] = t;
+    int before = phase;
     if (phase == PH_REST && t >= state[PERSON_UNTIL]) {
       phase = PH_CON;
       state[PERSON_XMAX] = x;
@@ -276,11 +296,16 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
       state[PERSON_UNTIL] = t + p[P_REST];
       phase = state[PERSON_REP] >= p[P_REPS] ? PH_DONE : PH_REST;
     }
+    if (phase != before) {  // the activation continues from its value at the switch
+      state[PERSON_ASW] = fw_activation(p, state, before, t);
+      state[PERSON_TSW] = t;
+    }
     state[PERSON_PHASE] = phase;
     if (phase == PH_CON && x > state[PERSON_XMAX]) state[PERSON_XMAX] = x;
   }
   mjtNum g = pow(1.0 - p[P_FATIGUE], state[PERSON_REP]) * p[P_FMAX];
-  if (phase == PH_CON) {
+  mjtNum a = fw_activation(p, state, phase, t);
+  if (phase == PH_CON || (phase == PH_RELEASE && a > 0.0)) {
     mjtNum fv = 1.0;
     if (v > 0.0) {
       fv = 1.0 - v / p[P_VMAX];
@@ -288,13 +313,13 @@ static mjtNum fw_person_force(const mjModel* m, const mjData* d, const mjtNum* p
       fv = fv > 0.0 ? fv : 0.0;
     }
     mjtNum shape = 1.0 + p[P_SHAPE] * (2.0 * x / p[P_LENGTH] - 1.0);  // strength over the range
-    return g * fv * (shape > 0.0 ? shape : 0.0);
+    return a * (g * fv * (shape > 0.0 ? shape : 0.0));
   }
   if (phase == PH_BRAKE && v < 0.0) {
     mjtNum gap = x - p[P_XSTOP], floor_gap = 1e-3 * p[P_LENGTH];
     mjtNum need = p[P_MEFF] * v * v / (2.0 * (gap > floor_gap ? gap : floor_gap));
     mjtNum limit = g * p[P_ECC];
-    return need < limit ? need : limit;
+    return a * (need < limit ? need : limit);
   }
   return 0.0;
 }

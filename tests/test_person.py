@@ -121,6 +121,7 @@ def test_fast_path_equals_the_plain_loop_for_the_person():
     ("v_max", "0", "v_max"), ("v_max", "-1", "v_max"), ("eccentric_factor", "0.9", "eccentric_factor"),
     ("brake_onset", "1.5", "brake_onset"), ("brake_onset", "-0.1", "brake_onset"),
     ("f_max", "2e4", "f_max"), ("reps", "2.5", "reps"), ("fatigue_per_rep", "1", "fatigue_per_rep"),
+    ("force_rise_time", "-0.1", "force_rise_time"), ("force_fall_time", "11", "force_fall_time"),
 ])
 def test_bad_person_input_is_one_line_exit_2(tmp_path, capsys, key, value, needle):
     out = tmp_path / "out"
@@ -195,3 +196,35 @@ def test_the_strength_curve_shapes_the_force_over_the_range(curve):
     fv = 1.0 - traj.v[k] / person.v_max
     shape = 1.0 + curve * (2.0 * traj.x[k] / SQUAT.strap_length - 1.0)
     assert traj.force_user[k] == pytest.approx(person.f_max * fv * shape, rel=1e-12)
+
+
+def test_the_force_rises_and_falls_with_the_persons_activation():
+    """With force_rise_time τr and force_fall_time τf the person's law is scaled by a
+    first-order activation a(t) from its value at the last phase switch (plugin/input.c):
+    in the first pull (from rest, a = 0 at its start t_a) F = f_max·fv(v)·(1 − e^{−(t − t_a)/τr}),
+    fv = 1 − max(v, 0)/v_max; after the pull (release, from t_b) the concentric law fades,
+    F = f_max·fv(v)·a_b·e^{−(t − t_b)/τf} with a_b = 1 − e^{−(t_b − t_a)/τr}: the force is
+    continuous at both switches. Each sample is the law at its own state and time, so they
+    agree to round-off (a few ulp of exp and the products: 1e-12 relative). τr = 0.1 s is
+    of the order of the time to peak force of a fast leg press or squat (the rate of force
+    development over 0-100 ms, Maffiuletti et al. 2016, Eur J Appl Physiol 116:1091)."""
+    rise, fall = 0.1, 0.05
+    person = Person(reps=1, brake_onset=0.5, force_rise_time=rise, force_fall_time=fall)
+    traj = simulate(SQUAT, person, Simulation(t_end=1.5))
+    a, b, _ = traj.meta["rep_spans"][0]
+    t, v, F = traj.t, traj.v, traj.force_user
+    fv = 1.0 - np.maximum(v, 0.0) / person.v_max
+    con = slice(a, b)
+    np.testing.assert_allclose(F[con], person.f_max * fv[con] * (1.0 - np.exp(-(t[con] - t[a]) / rise)),
+                               rtol=1e-12, atol=1e-9)
+    a_b = 1.0 - np.exp(-(t[b] - t[a]) / rise)
+    release = np.flatnonzero(traj.x[b:] > person.brake_onset * SQUAT.strap_length)
+    rel = slice(b, b + int(release[-1]))                # until the brake takes over
+    assert rel.stop - rel.start > 10
+    np.testing.assert_allclose(F[rel], person.f_max * fv[rel] * a_b * np.exp(-(t[rel] - t[b]) / fall),
+                               rtol=1e-12, atol=1e-9)
+    # and without them the force jumps: f_max at once, 0 at once after the pull
+    at_once = simulate(SQUAT, Person(reps=1, brake_onset=0.5), Simulation(t_end=1.5))
+    a0, b0, _ = at_once.meta["rep_spans"][0]
+    assert at_once.force_user[a0] == pytest.approx(Person().f_max) and at_once.force_user[b0 + 1] == 0.0
+    assert F[a] == 0.0 and F[b] > 0.5 * person.f_max * a_b

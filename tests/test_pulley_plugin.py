@@ -16,7 +16,7 @@ from flywheel_mj.driver import (CONTROL_SPEC, STATE_SPEC, Layout, configure, ini
                                 run_plain, simulate)
 from flywheel_mj.model import STRAP_LOCK_SLOT, compile_model
 from flywheel_mj.params import Device, Simulation
-from flywheel_mj.person import PERSON_USERDATA, Person
+from flywheel_mj.person import PERSON_USERDATA, SLOTS, Person
 from flywheel_mj.profiles import ConstantPulse, PulseTrain, SinePulse
 from flywheel_mj.reference.pulley import ARC, FIRST, SECOND
 
@@ -316,7 +316,7 @@ def test_a_nan_in_userdata_is_a_mujoco_warning(slot, value, message):
     model = compile_model(device)
     d = mujoco.MjData(model)
     if slot >= PERSON_USERDATA:
-        d.userdata[PERSON_USERDATA:PERSON_USERDATA + 13] = Person().userdata(device)
+        d.userdata[PERSON_USERDATA:PERSON_USERDATA + len(SLOTS)] = Person().userdata(device)
     d.userdata[slot] = value
     d.ctrl[model.actuator("user_force").id] = 10.0
     messages: list[str] = []
@@ -338,7 +338,7 @@ def test_a_bad_phase_in_the_plugin_state_is_a_warning():
     model = compile_model(device)
     lay = Layout.of(model)
     d = mujoco.MjData(model)
-    d.userdata[PERSON_USERDATA:PERSON_USERDATA + 13] = Person().userdata(device)
+    d.userdata[PERSON_USERDATA:PERSON_USERDATA + len(SLOTS)] = Person().userdata(device)
     state = np.empty(lay.nstate)
     mujoco.mj_getState(model, d, state, STATE_SPEC)
     phase = lay.state_plugin + lay.input_state[lay.user_force] + plugin.state_index(
@@ -369,7 +369,7 @@ def test_the_persons_phase_is_the_same_at_all_four_rk4_stages():
     lay = Layout.of(model)
     d = mujoco.MjData(model)
     mujoco.mj_setState(model, d, initial_state(model), STATE_SPEC)
-    d.userdata[PERSON_USERDATA:PERSON_USERDATA + 13] = Person(reps=3, f_max=300.0).userdata(device)
+    d.userdata[PERSON_USERDATA:PERSON_USERDATA + len(SLOTS)] = Person(reps=3, f_max=300.0).userdata(device)
     phase = model.plugin_stateadr[model.actuator_plugin[lay.user_force]] + plugin.state_index(
         plugin.INPUT_PLUGIN, "phase")
     seen: list[float] = []
@@ -398,7 +398,7 @@ def test_rollout_of_a_person_on_two_threads_equals_the_plain_loop():
     users = [Person(reps=2, f_max=f) for f in (150.0, 300.0, 600.0, 900.0)]
     controls = np.zeros((len(users), sim.n_steps, model.nu + model.nuserdata))
     for i, user in enumerate(users):
-        controls[i, :, model.nu + PERSON_USERDATA:model.nu + PERSON_USERDATA + 13] = user.userdata(device)
+        controls[i, :, model.nu + PERSON_USERDATA:model.nu + PERSON_USERDATA + len(SLOTS)] = user.userdata(device)
     inits = np.array([initial_state(model)] * len(users))
     state = np.empty((len(users), sim.n_steps, lay.nstate))
     datas = [mujoco.MjData(model) for _ in range(2)]

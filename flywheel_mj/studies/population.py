@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import RunConfig
-from ..workout import build_profile
+from ..workout import PERSON_KEYS, build_profile
 from ..model import HINGE, USER_TORQUE, compile_model
 from ..params import ParameterError, check_input_range, check_integer, check_number
 from ..profiles import SEED_TORQUE
@@ -48,7 +48,7 @@ DRAWABLE = ("amplitude", "rep_duration", "rest", "rise", "fall", "fatigue_per_re
             "recovery_rate", "brake_amplitude", "brake_duration", "noise_std", "noise_lf_std",
             "noise_bandwidth", "omega_max",
             # the person's (drive = person)
-            "f_max", "v_max", "hill_curvature", "brake_onset", "eccentric_factor", "stop_margin", "strength_curve")
+            *PERSON_KEYS)
 OPTIONS = {"seed": 0, "n": 1000, "check_users": 4, "chunk": 1000}
 #: The population when the config has no [population] table: seed-like users.
 DEFAULT_TABLE = {
