@@ -512,8 +512,10 @@ def _continuous_segments(profile, t_end):
     for a, c in zip(cuts, cuts[1:]):
         eps = 8.0 * np.spacing(max(abs(a), abs(c), 1.0))
         lo, hi = (a + eps, c - eps) if c - a > 4 * eps else ((a + c) / 2,) * 2
-        segs.append((a, c, lambda t, lo=lo, hi=hi: np.asarray(profile(np.clip(t, lo, hi)), dtype=float)
-                     if np.ndim(t) else float(profile(min(max(t, lo), hi)))))
+        # a scalar t (the solver's stage times, Python or NumPy floats) without np.ndim first
+        segs.append((a, c, lambda t, lo=lo, hi=hi: float(profile(min(max(t, lo), hi)))
+                     if isinstance(t, float) or not np.ndim(t)
+                     else np.asarray(profile(np.clip(t, lo, hi)), dtype=float)))
     return segs
 
 
