@@ -12,12 +12,18 @@
 # compare that install with `git ls-files flywheel_mj models plugin` and to check that the
 # package is not imported from the checkout.
 #
-#   bash scripts/test.sh [PYTEST ARGS...]   e.g. bash scripts/test.sh tests/test_wheel.py -x
+#   bash scripts/test.sh pytest [PYTEST ARGS...]   e.g. bash scripts/test.sh pytest tests/test_wheel.py -x
 #
-# With arguments only pytest runs, with those arguments (no docs build). Paths among them
-# are taken relative to the checkout. PYTHON selects the interpreter that builds the wheel
+# The first argument names what runs in the wheel's venv: pytest, the only runner. With
+# arguments after it only pytest runs, with those arguments (no docs build). Paths among
+# them are taken relative to the checkout. PYTHON selects the interpreter that builds the wheel
 # and the venv (default: python, else python3).
 set -euo pipefail
+if [[ "${1:-}" != "pytest" ]]; then
+    echo "usage: bash scripts/test.sh pytest [PYTEST ARGS...] (the suite, against the installed wheel)" >&2
+    exit 2
+fi
+shift
 root="$(cd "$(dirname "$0")/.." && pwd)"
 python="${PYTHON:-$(command -v python || command -v python3)}"
 work="$(mktemp -d "${TMPDIR:-/tmp}/flywheel-mj-test.XXXXXX")"

@@ -214,6 +214,21 @@ def person_run():
     return dev, traj, path, times, res
 
 
+def _reversals(traj) -> list:
+    """The run's times (s) where the wheel reverses (its rep boundaries), and its end."""
+    flips = np.flatnonzero(np.sign(traj.omega[1:]) != np.sign(traj.omega[:-1]))
+    return [*traj.t[flips], traj.t[-1]]
+
+
+def _revolution_error(traj, path, t_at) -> float:
+    """|ω̄ − ω| (rad/s) at time t_at (s) of the run: the average over one revolution of the
+    sensor's angle about it, 2π/(t(φ+π) − t(φ−π)), against ω(t_at)."""
+    t = traj.t
+    phi = float(np.interp(t_at, t, path))
+    window = float(np.interp(phi + math.pi, path, t) - np.interp(phi - math.pi, path, t))
+    return abs(2 * math.pi / window - float(np.interp(t_at, t, np.abs(traj.omega))))
+
+
 def test_a_person_in_mujoco_every_rep_and_its_work_within_the_bound(person_run):
     """The wheel's work per phase against the run's own: from the wheel's reversal (at rest)
     to the analysis's peak time t_p, ½Iω(t_p)² + ∫bω² dt; from t_p to the next reversal,
@@ -226,9 +241,8 @@ def test_a_person_in_mujoco_every_rep_and_its_work_within_the_bound(person_run):
     integral by b·2ω·δω over the phase plus the first and last revolution near rest."""
     dev, traj, path, times, res = person_run
     t, w, sp = traj.t, np.abs(traj.omega), res.speed
-    reversals = list(t[np.flatnonzero(np.sign(traj.omega[1:]) != np.sign(traj.omega[:-1]))])
-    assert len(res.rows) == 4 and len(reversals) == 4        # every rep, none extra
-    reversals.append(t[-1])
+    reversals = _reversals(traj)
+    assert len(res.rows) == 4 and len(reversals) == 4 + 1    # every rep, none extra
     cum = np.concatenate(([0.0], np.cumsum(0.5 * dev.damping * (w[1:] ** 2 + w[:-1] ** 2) * np.diff(t))))
     loss = lambda a, b: float(np.interp(b, t, cum) - np.interp(a, t, cum))   # noqa: E731
     for k, (row, rep) in enumerate(zip(res.rows, res.reps)):
@@ -237,10 +251,8 @@ def test_a_person_in_mujoco_every_rep_and_its_work_within_the_bound(person_run):
         w_p = float(np.interp(t_p, t, w))
         con_true = 0.5 * dev.inertia * w_p ** 2 + loss(reversals[k], t_p)
         ecc_true = 0.5 * dev.inertia * w_p ** 2 - loss(t_p, reversals[k + 1])
-        phi = float(np.interp(t_p, t, path))
-        window = float(np.interp(phi + math.pi, path, t) - np.interp(phi - math.pi, path, t))
         T = 2 * math.pi / w_bar
-        dw = abs(2 * math.pi / window - w_p) + 4 * math.sqrt(2) * JITTER * w_bar / T
+        dw = _revolution_error(traj, path, t_p) + 4 * math.sqrt(2) * JITTER * w_bar / T
         span = reversals[k + 1] - reversals[k]
         bound = dev.inertia * w_bar * dw + dev.damping * (2 * w_bar * dw * span + 4 * math.pi * w_bar)
         assert abs(row["con_work"] - con_true) <= bound, (k, row["con_work"], con_true, bound)
@@ -262,22 +274,16 @@ def test_a_person_in_mujoco_peak_handle_speed_within_the_bound(person_run):
     g, t, sp = dev.geometry, traj.t, res.speed
     v = np.abs(g.payout(traj.theta)[1] * traj.omega)
     dvdt = np.abs(np.gradient(v, t))
-    reversals = list(t[np.flatnonzero(np.sign(traj.omega[1:]) != np.sign(traj.omega[:-1]))]) + [t[-1]]
+    reversals = _reversals(traj)
     for k, (row, rep) in enumerate(zip(res.rows, res.reps)):
         sel = (t >= reversals[k]) & (t < reversals[k + 1])
         i = np.flatnonzero(sel)[np.argmax(v[sel])]
         near = np.abs(t - t[i]) < 2 * 2 * math.pi / sp.omega[rep.peak]
-        samples = np.arange(rep.start, rep.end + 1)
-        ts = sp.t[samples] + times[0]
-        around = samples[np.abs(ts - t[i]) < 2 * 2 * math.pi / sp.omega[rep.peak]]
-        dws = []
-        for j in around:
-            tj = sp.t[j] + times[0]
-            phi = float(np.interp(tj, t, path))
-            window = float(np.interp(phi + math.pi, path, t) - np.interp(phi - math.pi, path, t))
-            dws.append(abs(2 * math.pi / window - np.interp(tj, t, np.abs(traj.omega))))
+        ts = sp.t[rep.start:rep.end + 1] + times[0]
+        around = ts[np.abs(ts - t[i]) < 2 * 2 * math.pi / sp.omega[rep.peak]]
         T = 2 * math.pi / sp.omega[rep.peak]
-        dw = max(dws) + 4 * math.sqrt(2) * JITTER * sp.omega[rep.peak] / T
+        dw = (max(_revolution_error(traj, path, tj) for tj in around)
+              + 4 * math.sqrt(2) * JITTER * sp.omega[rep.peak] / T)
         # the peak is on the drum (either side), a turn or more away from the half turn
         assert abs(traj.theta[i] - g.theta_end - math.pi / 2) > math.pi / 2 + 2 * math.pi
         t_p = sp.t[rep.peak] + times[0]

@@ -1,6 +1,6 @@
 """What a user installs is what is tested.
 
-`bash scripts/test.sh` builds the wheel, installs it with the test extras into a fresh
+`bash scripts/test.sh pytest` builds the wheel, installs it with the test extras into a fresh
 venv and runs this suite there with `flywheel_mj` imported from that venv's site-packages
 (it sets ``FLYWHEEL_MJ_TEST_INSTALLED=1``). These tests then check that install against the
 checkout: every tracked file of the package (`git ls-files flywheel_mj models plugin`) is in
@@ -30,7 +30,7 @@ INSTALLED = os.environ.get("FLYWHEEL_MJ_TEST_INSTALLED") == "1"
 PACKAGE = Path(flywheel_mj.__file__).resolve().parent
 
 installed_only = pytest.mark.skipif(not INSTALLED, reason="checks an install from the wheel: "
-                                    "run `bash scripts/test.sh`")
+                                    "run `bash scripts/test.sh pytest`")
 
 
 def tracked() -> list[str]:

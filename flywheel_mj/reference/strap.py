@@ -561,9 +561,17 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
     if (start < 0.0).any():                          # not on the phase's side: leave now
         return t0, y0.copy(), kinds[int(np.argmin(start))], 0
     # first try the whole stretch (at most max_step): a held input's step is one phase,
-    # which one DOP853 step covers
+    # which one DOP853 step covers. Where that step reaches t_bound with no output inside
+    # and no event function near 0, it is taken alone (`_one_dop853_step`: the solver's own
+    # first step, without building the solver and its dense output)
     first = min(t_bound - t0, P.max_step)
-    solver = DOP853(_make_rhs(P, ph, force), t0, y0, t_bound, rtol=rtol, atol=atol,
+    rhs = _make_rhs(P, ph, force)
+    if first == t_bound - t0 and not (out.i < out.t.size and t0 < out.t[out.i] < t_bound):
+        step = _one_dop853_step(rhs, t0, y0, t_bound, rtol, atol)
+        if step is not None and not _may_cross(fn, y0, step[1], step[0], step[2], t0, t_bound):
+            out.put(ph, t0, y0)
+            return t_bound, step[1], None, 1 + _dop853.N_STAGES      # f0 and the step's 12
+    solver = DOP853(rhs, t0, y0, t_bound, rtol=rtol, atol=atol,
                     max_step=P.max_step, first_step=first if first > 0.0 else None)
     f_old = solver.f.copy()
     while True:
@@ -643,36 +651,6 @@ class _Run:
         self.nfev = self.n_phases = self.zero_run = 0
         self.entered: str | None = None
         self.t_phase = 0.0
-
-    def one_step(self, a, c, force) -> bool:
-        """[a, c] as `stretch` integrates it when its first DOP853 step covers it with no
-        event function near 0 and no output inside (a held step, or an output step, off the
-        linear pieces): that step taken alone (`_one_dop853_step`), the same numbers and
-        counters without the solver's set-up and dense output. False (nothing changed)
-        where `stretch` is needed."""
-        P, ph, y, out = self.P, self.ph, self.y, self.out
-        if c - a > P.max_step or self.n_phases >= _MAX_PHASES:
-            return False
-        if out.i < out.t.size and a < out.t[out.i] < c:
-            return False
-        fn, _ = _event_set(P, ph, y, force, a)
-        if (fn(y[:, None], np.array([a]))[:, 0] < 0.0).any():
-            return False
-        rhs = _make_rhs(P, ph, force)
-        step = _one_dop853_step(rhs, a, y, c, self.rtol, self.atol)
-        if step is None:
-            return False
-        f0, y_new, f1 = step
-        if _may_cross(fn, y, y_new, f0, f1, a, c):
-            return False
-        out.put(ph, a, y)
-        self.n_phases += 1
-        self.nfev += 1 + _dop853.N_STAGES                 # f0, then the 12 of the step
-        if ph.stuck:                                      # exact: θ, ω, D_a do not move
-            y_new[2], y_new[3], y_new[6] = y[2], 0.0, y[6]
-        self.zero_run = 0
-        self.y = y_new
-        return True
 
     def stretch(self, a, c, force, until_linear=False):
         """Integrate [a, c] with the force function `force` (no breakpoint inside); with
@@ -879,8 +857,7 @@ class _Fast:
                 run.y = y_new
                 self.n_fast += 1
                 return
-        if not run.one_step(t0, t1, force):
-            run.stretch(t0, t1, force)
+        run.stretch(t0, t1, force)
 
 
 def _constant(F):
