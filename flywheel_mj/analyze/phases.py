@@ -248,8 +248,8 @@ def strap_rows(speed: Speed, reps, inertia: float, losses: Losses, geometry, per
         if before > th_turn + slack or after > th_turn + slack:
             raise ParameterError(f"impulses {source}: the pulley geometry does not fit rep {n + 1}: it turns "
                                  f"{before:.3g} rad to its turnaround and {after:.3g} rad after it, but the strap "
-                                 f"is wound over {th_turn:.3g} rad (check --strap-length, --pulley-radius, "
-                                 "--strap-thickness, --wound-radius, --turnaround)")
+                                 f"is wound over {th_turn:.3g} rad (check the keys strap_length, pulley_radius, "
+                                 "strap_thickness, wound_radius, turnaround: --set KEY=VALUE or --config)")
         x, dp, _ = geometry.payout(theta)
         w = speed.omega[sl]
         tau = inertia * speed.domega[sl] + losses.torque(w)
