@@ -274,3 +274,11 @@ class Segment:
             return self.c0 + self.c1 * s, self.c1 * c, -self.c1 * s
         return (self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u,
                 np.full_like(u, self.c2))
+
+    def point(self, theta: float) -> tuple[float, float]:
+        """(p, p′) of this stretch's formula at one θ (rad), as Python floats: the per-step
+        checks of the strap reference, where `payout`'s arrays of one would cost more."""
+        u = theta - self.theta_a
+        if self.kind == "arc":
+            return self.c0 + self.c1 * math.sin(u), self.c1 * math.cos(u)
+        return self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u

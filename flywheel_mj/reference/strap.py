@@ -33,7 +33,11 @@ the kink, p′; the anchor's turnaround θ_end + π/2 is a boundary too, so that
 recorded), slack/taut, the stop on or off, stuck/slipping and the friction sign. A phase is
 integrated by scipy's DOP853 (8th order, rtol 1e-11), every step's dense output searched
 for the phase's boundaries (all crossings of its degree-7 interpolant, not only sign
-changes between step ends), each located to round-off by brentq.
+changes between step ends), each located to round-off by brentq. A phase that one output
+step covers (a held input's step; an output step on a nonlinear piece with a continuous
+input) is first tried as DOP853 steps on floats (`dop853_step`: the solver's tableau and
+acceptance test, the whole step or its halves), kept where no event function can reach 0
+inside them; the solver takes over where one may.
 
 Held input, the fast path. Between events with held input F, a phase on a linear piece of
 the law (a plain drum's side, the stop's extension) is a linear system in z = (x, v, θ, ω,
@@ -64,12 +68,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import DOP853
 from scipy.integrate._ivp import dop853_coefficients as _dop853
-from scipy.integrate._ivp.rk import rk_step as _rk_step
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forcing_pieces
+from .dop853_step import dop853_step
 from .pulley import PulleyGeometry, Segment
 from .stickslip import INPUTS, check_t_eval, is_number, profile_values
 
@@ -244,6 +248,9 @@ def _make_rhs(P, ph, force):
     Q: linear strap, D_s itself (rate c ṡ²); tension strap, the work done on the strap
     ∫T ṡ dt, and D_s = Q − (U − U(0)) (see `_assemble`): the rate T ṡ is smooth in each
     phase, while T ṡ − dU/dt has a kink at s = 0 that an event could miss.
+
+    Returns (rhs, core): rhs(t, y) -> the rates as an array (scipy's solver), core(t, x, v,
+    θ, ω) -> the same rates as a tuple of floats (`dop853_step`).
     """
     m, I, b, k, c = P.m, P.I, P.b, P.k, P.c
     seg, tcs = P.segs[ph.seg], P.tc * ph.sf
@@ -254,9 +261,9 @@ def _make_rhs(P, ph, force):
     sin, cos = math.sin, math.cos
     law = getattr(force, "of_state", None)    # a closed loop: F(t, x, v) (`reference.person`)
 
-    def rhs(t, y):
-        x, v, th, w = y[:4].tolist()
-        F = force(t) if law is None else law(t, x, v)
+    def core(t, x, v, th, w):
+        # a float F (a pulse's formula gives a NumPy scalar): the arithmetic stays in floats
+        F = float(force(t)) if law is None else law(t, x, v)
         u = th - ta
         if arc:
             p, p1 = c0 + c1 * sin(u), c1 * cos(u)
@@ -277,9 +284,12 @@ def _make_rhs(P, ph, force):
             dth = w
             dw = (p1 * T - b * w - tcs) / I
             dda = (b * w + tcs) * w
-        return np.array((v, a_unc + f / m, dth, dw, F * v, dq, dda, -f * v))
+        return (v, a_unc + f / m, dth, dw, F * v, dq, dda, -f * v)
 
-    return rhs
+    def rhs(t, y):
+        return np.array(core(t, *y[:4].tolist()))
+
+    return rhs, core
 
 
 _HYSTERESIS = 32 * np.finfo(float).eps     # relative to the rounding scale of each surface
@@ -289,7 +299,9 @@ _X_TIE = 1e-13
 
 
 def _event_set(P, ph, y0, force_at, t0: float = 0.0):
-    """The surfaces bounding a phase: (fn, kinds), fn(Y (8, n), t (n,)) -> e (n_ev, n).
+    """The surfaces bounding a phase: (fn, point, kinds), fn(Y (8, n), t (n,)) -> e (n_ev, n),
+    point(y, t) -> [e] the same at one state y (a sequence of floats, its first four read)
+    and time t (s), in floats (the per-step checks).
 
     The phase lies where e > 0 and is left where e falls below 0. Each surface f(y) = 0
     enters as e = side·f + δ, δ = 32 ulp of the magnitudes f is computed from: right after
@@ -301,8 +313,8 @@ def _event_set(P, ph, y0, force_at, t0: float = 0.0):
     k, c, tc = P.k, P.c, P.tc
     seg = P.segs[ph.seg]
     taut = ph.taut or not P.tension
-    x, v, th, w = (abs(float(q)) for q in y0[:4])
-    p0, p10, _ = (abs(float(q)) for q in seg.payout(y0[2]))
+    x, v, th, w = (abs(q) for q in y0[:4].tolist())
+    p0, p10 = (abs(q) for q in seg.point(float(y0[2])))
     # the scales only grow along a run: a surface crossed at −δ of one phase is not read as
     # crossed back by the next phase's δ
     g_scale = P.seen["g"] = max(P.seen["g"], k * (x + p0) + c * (v + p10 * w))
@@ -311,7 +323,7 @@ def _event_set(P, ph, y0, force_at, t0: float = 0.0):
     # each surface as f(Y, F, g, p′): the state columns Y, the input F(t), k s + c ṡ and
     # the lever arm at Y, the last three computed once per call
     if not ph.stuck:
-        th_tie = 32.0 * float(np.spacing(max(abs(t0), 1.0))) * w
+        th_tie = 32.0 * math.ulp(max(abs(t0), 1.0)) * w
         if math.isfinite(seg.lo):
             kind = P.segs[ph.seg - 1].kind_hi
             items.append((lambda Y, F, g, p1, lo=seg.lo: Y[2] - lo + hy * (abs(lo) + th) + th_tie,
@@ -361,7 +373,13 @@ def _event_set(P, ph, y0, force_at, t0: float = 0.0):
             out[i] = f(Y, F, g, p1)
         return out
 
-    return fn, [(kd, mv) for _, kd, mv in items]
+    def point(y, t):
+        p, p1 = seg.point(y[2])
+        g = k * (y[0] - p) + c * (y[1] - p1 * y[3])
+        F = float(force_at(t)) if law is None else law(t, y[0], y[1])
+        return [f(y, F, g, p1) for f in fns]
+
+    return fn, point, [(kd, mv) for _, kd, mv in items]
 
 
 # Chebyshev interpolation of degree 7 on [t_old, t] of a step: the dense output of DOP853
@@ -562,21 +580,22 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
 
     Returns (t_end, y_end, kind of the event ending it or None, nfev).
     """
-    fn, kinds = _event_set(P, ph, y0, force, t0)
-    start = fn(y0[:, None], np.array([t0]))[:, 0]
-    if (start < 0.0).any():                          # not on the phase's side: leave now
-        return t0, y0.copy(), kinds[int(np.argmin(start))], 0
+    fn, point, kinds = _event_set(P, ph, y0, force, t0)
+    y0_floats = y0.tolist()
+    start = point(y0_floats, t0)
+    if min(start) < 0.0:                             # not on the phase's side: leave now
+        return t0, y0.copy(), kinds[start.index(min(start))], 0
     # first try the whole stretch (at most max_step): a held input's step is one phase,
     # which one DOP853 step covers. Where that step reaches t_bound with no output inside
-    # and no event function near 0, it is taken alone (`_one_dop853_step`: the solver's own
-    # first step, without building the solver and its dense output)
+    # and no event function near 0, it is taken alone (`_float_steps`: the solver's own
+    # steps, in floats, without building the solver and its dense output)
     first = min(t_bound - t0, P.max_step)
-    rhs = _make_rhs(P, ph, force)
+    rhs, core = _make_rhs(P, ph, force)
     if first == t_bound - t0 and not (out.i < out.t.size and t0 < out.t[out.i] < t_bound):
-        step = _one_dop853_step(rhs, t0, y0, t_bound, rtol, atol)
-        if step is not None and not _may_cross(fn, y0, step[1], step[0], step[2], t0, t_bound):
+        steps = _float_steps(core, point, t0, y0_floats, t_bound, rtol, atol)
+        if steps is not None:
             out.put(ph, t0, y0)
-            return t_bound, step[1], None, 1 + _dop853.N_STAGES      # f0 and the step's 12
+            return t_bound, np.array(steps[0]), None, steps[1]
     solver = DOP853(rhs, t0, y0, t_bound, rtol=rtol, atol=atol,
                     max_step=P.max_step, first_step=first if first > 0.0 else None)
     f_old = solver.f.copy()
@@ -586,7 +605,8 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
             raise ReferenceFailed(f"strap reference: the ODE solver failed at t = {solver.t:g} s")
         ta, tb = solver.t_old, solver.t
         f_new = solver.f.copy()
-        near = _may_cross(fn, solver.y_old, solver.y, f_old, f_new, ta, tb)
+        near = _may_cross(point, solver.y_old.tolist(), solver.y.tolist(), f_old.tolist(),
+                          f_new.tolist(), ta, tb)
         f_old = f_new
         if near:
             dense = solver.dense_output()
@@ -602,9 +622,10 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
             return tb, solver.y.copy(), None, solver.nfev
 
 
-def _may_cross(fn, y0, y1, f0, f1, ta, tb):
-    """Whether an event function may reach 0 within the step [ta, tb]: its values e and
-    slopes ė at the ends (ė by a difference along the right-hand side) bound the cubic
+def _may_cross(point, y0, y1, f0, f1, ta, tb):
+    """Whether an event function (`_event_set`'s point) may reach 0 within the step [ta, tb]
+    from the states y0, y1 with the rates f0, f1 at its ends (sequences of floats): its
+    values e and slopes ė at the ends (ė by a difference along the rates) bound the cubic
     through them, whose lowest point lies above min(e0, e1) − 4/27·h·(|ė0| + |ė1|); twice
     that margin covers what the cubic misses (~(ω h)⁴/384 of a ringing of frequency ω,
     ω h ≤ 0.5 in these steps). False: no surface can be reached, the step's dense output
@@ -613,37 +634,35 @@ def _may_cross(fn, y0, y1, f0, f1, ta, tb):
     if h <= 0.0:
         return True
     eps = 1e-6 * h
-    Y = np.stack((y0, y1, y0 + eps * f0, y1 + eps * f1), axis=1)
-    E = fn(Y, np.array((ta, tb, ta + eps, tb + eps)))
-    e0, e1 = E[:, 0], E[:, 1]
-    d0, d1 = (E[:, 2] - e0) / eps, (E[:, 3] - e1) / eps
-    lo = np.minimum(e0, e1) - 0.3 * h * (np.abs(d0) + np.abs(d1))
-    return bool((lo <= 0.0).any())
+    E0, E1 = point(y0, ta), point(y1, tb)
+    D0 = point([a + eps * b for a, b in zip(y0[:4], f0[:4])], ta + eps)
+    D1 = point([a + eps * b for a, b in zip(y1[:4], f1[:4])], tb + eps)
+    for e0, e1, d0, d1 in zip(E0, E1, D0, D1):
+        if min(e0, e1) - 0.3 * h * (abs((d0 - e0) / eps) + abs((d1 - e1) / eps)) <= 0.0:
+            return True
+    return False
 
 
-# DOP853's tableau, as scipy's `DOP853` steps with it (the first step of `_run_phase`)
-_DOP_A = _dop853.A[:_dop853.N_STAGES, :_dop853.N_STAGES]
-_DOP_B, _DOP_C = _dop853.B, _dop853.C[:_dop853.N_STAGES]
-_DOP_E3, _DOP_E5 = _dop853.E3, _dop853.E5
+_DOP_STAGES = _dop853.N_STAGES
+_FLOAT_SPLITS = 3       # a step rejected by its error estimate: its halves, down to 1/8
 
 
-def _one_dop853_step(fun, t0, y0, t1, rtol, atol):
-    """The first step of scipy's `DOP853` from (t0, y0) with first_step = t1 − t0 and t_bound
-    = t1, taken as that solver takes it (the same tableau, stage times, error norm and
-    acceptance test), without building the solver: (f0, y1, f1) if the step reaches t1 and
-    is accepted, else None (the solver would shrink it and go on)."""
-    h = t1 - t0
-    if t0 + h != t1 or h < 10 * abs(np.nextafter(t0, np.inf) - t0):
+def _float_steps(core, point, t0, y0, t1, rtol, atol, splits=_FLOAT_SPLITS):
+    """Integrate [t0, t1] by DOP853 steps in floats (`dop853_step`, the acceptance test of
+    scipy's solver): the whole of it where its error estimate accepts it, else each of its
+    halves in turn, at most `splits` times. Returns (y1, nfev), or None where a step would
+    be shorter, or an event function (`_event_set`'s point) may reach 0 inside one: the
+    caller then integrates with the solver and locates the event on its dense output."""
+    step = dop853_step(core, t0, y0, t1, rtol, atol)
+    if step is not None:
+        f0, y1, f1 = step
+        return None if _may_cross(point, y0, y1, f0, f1, t0, t1) else (y1, 1 + _DOP_STAGES)
+    if splits == 0:
         return None
-    f0 = fun(t0, y0)
-    K = np.empty((_dop853.N_STAGES + 1, y0.size))
-    y1, f1 = _rk_step(fun, t0, y0, f0, h, _DOP_A, _DOP_B, _DOP_C, K)
-    scale = atol + np.maximum(np.abs(y0), np.abs(y1)) * rtol
-    err5 = np.dot(K.T, _DOP_E5) / scale
-    err3 = np.dot(K.T, _DOP_E3) / scale
-    e5, e3 = np.linalg.norm(err5) ** 2, np.linalg.norm(err3) ** 2
-    norm = 0.0 if e5 == 0 and e3 == 0 else abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * y0.size)
-    return (f0, y1, f1) if norm < 1 else None
+    tm = t0 + 0.5 * (t1 - t0)
+    left = _float_steps(core, point, t0, y0, tm, rtol, atol, splits - 1)
+    right = None if left is None else _float_steps(core, point, tm, left[0], t1, rtol, atol, splits - 1)
+    return None if right is None else (right[0], 1 + _DOP_STAGES + left[1] + right[1])
 
 
 class _Run:
@@ -891,15 +910,17 @@ def _held_fast(run, P, held, dt, n_steps, out):
 
 
 def _through_nonlinear(run, t_out, i, c, force) -> int:
-    """From output i, integrate a nonlinear piece of the law (the arc, a build-up, a cone) as
-    one stretch, up to where a linear piece begins or c, then on to the next output time;
-    returns the index of the output reached."""
-    n = t_out.size - 1
-    t_e = run.stretch(float(t_out[i]), c, force, until_linear=True)
-    i_next = min(int(np.searchsorted(t_out, t_e, side="left")), n)
-    if t_e < t_out[i_next]:
-        run.stretch(t_e, float(t_out[i_next]), force)
-    return max(i_next, i + 1) if t_e >= t_out[i + 1] else i_next
+    """From output i, integrate a nonlinear piece of the law (the arc, a build-up, a cone)
+    output step by output step, as a held input's steps are (`_run_phase`: one DOP853 step
+    in floats wherever its error estimate accepts it and no event is near, else the
+    solver), while the piece is nonlinear and the step ends by c (s, the end of the input's
+    piece); returns the index of the output reached (at least i + 1)."""
+    n, h = t_out.size - 1, float(t_out[1] - t_out[0])
+    while True:
+        run.stretch(float(t_out[i]), float(t_out[i + 1]), force)
+        i += 1
+        if i >= n or run.P.segs[run.ph.seg].linear or t_out[i + 1] > c + 1e-12 * h:
+            return i
 
 
 def _continuous_fast(run, P, pieces, segments, t_out, out):
