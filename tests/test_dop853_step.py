@@ -58,7 +58,8 @@ def test_the_step_is_scipys_first_step_to_round_off(h):
     assert solver.t == t1                                     # accepted, whole
     step = dop853_step(_arc, t0, Y0, t1, rtol, atol)
     assert step is not None
-    f0, y1, f1 = step
+    f0, y1, f1, norm = step
+    assert 0.0 <= norm < 1.0
     assert f0 == _arc(t0, *Y0[:4])
     # the stages' sizes: the rates at the ends bound them closely over these short steps
     scale = np.abs(np.array(Y0)) + 2.0 * h * (np.abs(f0) + np.abs(f1))

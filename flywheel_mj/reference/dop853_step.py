@@ -71,7 +71,8 @@ def dop853_step(core: Callable, t0: float, y0, t1: float, rtol: float, atol: flo
                 n_in: int = 4):
     """The first step of scipy's `DOP853` from (t0, y0) with first_step = t1 − t0 and
     t_bound = t1, taken as that solver takes it (its tableau, stage times, error norm and
-    acceptance test): (f0, y1, f1), tuples of floats, if the step reaches t1 and is accepted,
+    acceptance test): (f0, y1, f1, norm), the rates at t0, the state and the rates at t1
+    (tuples of floats) and the error norm (< 1), if the step reaches t1 and is accepted,
     else None (the solver would shrink it and go on). y0: a sequence of n floats (s, the
     state's units), of which the first n_in enter core(t, y_0, …, y_{n_in−1}) -> n rates."""
     h = t1 - t0
@@ -80,4 +81,4 @@ def dop853_step(core: Callable, t0: float, y0, t1: float, rtol: float, atol: flo
     n = len(y0)
     f0, y1, f1, e5, e3 = _unrolled(n_in, n)(core, t0, y0, h, rtol, atol)
     norm = 0.0 if e5 == 0 and e3 == 0 else abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
-    return (f0, y1, f1) if norm < 1 else None
+    return (f0, y1, f1, norm) if norm < 1 else None

@@ -36,7 +36,7 @@ for the phase's boundaries (all crossings of its degree-7 interpolant, not only 
 changes between step ends), each located to round-off by brentq. A phase that one output
 step covers (a held input's step; an output step on a nonlinear piece with a continuous
 input) is first tried as DOP853 steps on floats (`dop853_step`: the solver's tableau and
-acceptance test, the whole step or its halves), kept where no event function can reach 0
+acceptance test, in as many equal steps as it accepts, `_float_steps`), kept where no event function can reach 0
 inside them; the solver takes over where one may.
 
 Held input, the fast path. Between events with held input F, a phase on a linear piece of
@@ -190,6 +190,7 @@ class _Strap:
         lam = max(lam, 2.0 / tau)
         self.max_step = 2.0 / lam
         self.seen = {"g": 0.0, "m": 0.0}       # the largest scales of the surfaces so far
+        self.pieces = 1                        # steps per output step on floats (`_float_steps`)
 
     def seg_at(self, theta, omega):
         """The piece holding θ; on a boundary, the one ω moves into (ω = 0: the one towards
@@ -592,7 +593,7 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
     first = min(t_bound - t0, P.max_step)
     rhs, core = _make_rhs(P, ph, force)
     if first == t_bound - t0 and not (out.i < out.t.size and t0 < out.t[out.i] < t_bound):
-        steps = _float_steps(core, point, t0, y0_floats, t_bound, rtol, atol)
+        steps = _float_steps(P, core, point, t0, y0_floats, t_bound, rtol, atol)
         if steps is not None:
             out.put(ph, t0, y0)
             return t_bound, np.array(steps[0]), None, steps[1]
@@ -644,25 +645,39 @@ def _may_cross(point, y0, y1, f0, f1, ta, tb):
 
 
 _DOP_STAGES = _dop853.N_STAGES
-_FLOAT_SPLITS = 3       # a step rejected by its error estimate: its halves, down to 1/8
+_MAX_PIECES = 64         # an output step in at most 64 steps on floats, else the solver
+_GROW = 2.0 ** -8        # an error norm below which a step twice as long passes (order 8)
 
 
-def _float_steps(core, point, t0, y0, t1, rtol, atol, splits=_FLOAT_SPLITS):
-    """Integrate [t0, t1] by DOP853 steps in floats (`dop853_step`, the acceptance test of
-    scipy's solver): the whole of it where its error estimate accepts it, else each of its
-    halves in turn, at most `splits` times. Returns (y1, nfev), or None where a step would
-    be shorter, or an event function (`_event_set`'s point) may reach 0 inside one: the
-    caller then integrates with the solver and locates the event on its dense output."""
-    step = dop853_step(core, t0, y0, t1, rtol, atol)
-    if step is not None:
-        f0, y1, f1 = step
-        return None if _may_cross(point, y0, y1, f0, f1, t0, t1) else (y1, 1 + _DOP_STAGES)
-    if splits == 0:
-        return None
-    tm = t0 + 0.5 * (t1 - t0)
-    left = _float_steps(core, point, t0, y0, tm, rtol, atol, splits - 1)
-    right = None if left is None else _float_steps(core, point, tm, left[0], t1, rtol, atol, splits - 1)
-    return None if right is None else (right[0], 1 + _DOP_STAGES + left[1] + right[1])
+def _float_steps(P, core, point, t0, y0, t1, rtol, atol):
+    """Integrate [t0, t1] by DOP853 steps on floats (`dop853_step`, the acceptance test of
+    scipy's solver) in n equal steps: n the run's last (`_Strap.pieces`), doubled while
+    one is rejected (at most `_MAX_PIECES`), halved for the next output step after n steps
+    whose error norms all lie below 2⁻⁸ (steps twice as long would pass). Returns (y1,
+    nfev), or None where more steps would be needed, or an event function (`_event_set`'s
+    point) may reach 0 inside one: the caller then integrates with the solver and locates
+    the event on its dense output."""
+    n, nfev = P.pieces, 0
+    while n <= _MAX_PIECES:
+        h = (t1 - t0) / n
+        y, worst = y0, 0.0
+        for j in range(n):
+            ta = t0 + j * h
+            tb = t1 if j == n - 1 else t0 + (j + 1) * h
+            step = dop853_step(core, ta, y, tb, rtol, atol)
+            nfev += 1 + _DOP_STAGES
+            if step is None:
+                break
+            f0, y1, f1, norm = step
+            if _may_cross(point, y, y1, f0, f1, ta, tb):
+                return None
+            y, worst = y1, max(worst, norm)
+        else:
+            P.pieces = n // 2 if n > 1 and worst < _GROW else n
+            return y, nfev
+        n *= 2
+    P.pieces = _MAX_PIECES
+    return None
 
 
 class _Run:
