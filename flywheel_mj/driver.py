@@ -443,24 +443,44 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     return states, sensors
 
 
+def _state_columns(model: mujoco.MjModel, spec: int, within: int) -> list[tuple[int, int, int]]:
+    """[(offset in a `spec` state, offset in a `within` state, size)] of each component of
+    spec (a subset of within): MuJoCo lays a state out by its components in bit order."""
+    out, off_spec, off_within = [], 0, 0
+    bit = 1
+    while bit <= within:
+        if within & bit:
+            size = mujoco.mj_stateSize(model, bit)
+            if spec & bit:
+                out.append((off_spec, off_within, size))
+                off_spec += size
+            off_within += size
+        bit <<= 1
+    return out
+
+
 def constraint_torque(model: mujoco.MjModel, sim: Simulation, states: np.ndarray,
                       controls: np.ndarray, dof: int) -> np.ndarray:
     """(N + 1,) MuJoCo's constraint torque on `dof` (``qfrc_constraint``, N m: the joint's
     Coulomb friction) at each of the run's states, with the input of the step it starts
     (the last state: the last step's), as `mj_forward` computes it there (the model set
-    for `sim` again, as the run had it): a measurement of the friction the engine applies,
-    independent of the energy accounting."""
+    for `sim` again, as the run had it; the solver started cold, no warm start): a
+    measurement of the friction the engine applies, independent of the energy accounting.
+    All states at once, in one `mujoco.batch.Batch` on one thread (bit for bit the loop
+    of `mj_forward` over one MjData per state)."""
+    from mujoco.batch import Batch
     configure(model, sim)
-    data = mujoco.MjData(model)
-    out = np.empty(len(states))
-    last = len(controls) - 1
-    set_state, forward = mujoco.mj_setState, mujoco.mj_forward
-    for k, state in enumerate(states):
-        set_state(model, data, state, STATE_SPEC)
-        set_state(model, data, controls[min(k, last)], CONTROL_SPEC)
-        forward(model, data)
-        out[k] = data.qfrc_constraint[dof]
-    return out
+    n = len(states)
+    batch = Batch(model, nsim=n, nthread=1)
+    rows, within = batch.state, int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    rows[:] = 0.0
+    inputs = controls[np.minimum(np.arange(n), len(controls) - 1)]
+    for spec, values in ((STATE_SPEC, states), (CONTROL_SPEC, inputs)):
+        for a, b, size in _state_columns(model, int(spec), within):
+            rows[:, b:b + size] = values[:, a:a + size]
+    torque = batch.bind("qfrc_constraint")      # bound before the call that fills it
+    batch.forward()
+    return np.array(torque[:, dof])
 
 
 def _check_finite(states: np.ndarray, sim: Simulation, device: Device) -> None:

@@ -62,3 +62,31 @@ def test_the_csv_coulomb_column_is_the_measured_torque(seed_runs):
     traj = seed_runs["rk4"]
     cols = traj.columns()
     np.testing.assert_array_equal(cols["tau_coulomb"][:-1], traj.tau_constraint[:-1])
+
+
+@pytest.mark.parametrize("mode", ["rigid", "strap"])
+def test_the_batched_measurement_is_the_plain_forward_loop(mode):
+    """`driver.constraint_torque` runs every state's `mj_forward` in one `mujoco.batch.Batch`
+    (the states copied into its rows component by component): bit for bit a loop over one
+    MjData that sets each state and its step's input and calls `mj_forward` cold (its warm
+    start cleared, as the batch's rows have it), on a run with stuck and slipping stretches
+    and, in strap mode, the plugins' state in the rows."""
+    import mujoco
+
+    from flywheel_mj.driver import CONTROL_SPEC, STATE_SPEC, configure
+    device = Device(friction=0.1) if mode == "rigid" else Device(mode="strap", friction=0.1)
+    pulls = PulseTrain(SinePulse(0.3 if mode == "rigid" else 15.0, 2.0), (0.0, 2.5))
+    traj = simulate(device, pulls, Simulation(t_end=4.0))
+    model, sim, states, controls, dof = traj.measure_constraint.args
+    configure(model, sim)
+    data = mujoco.MjData(model)
+    loop = np.empty(len(states))
+    for k, state in enumerate(states):
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_setState(model, data, state, STATE_SPEC)
+        mujoco.mj_setState(model, data, controls[min(k, len(controls) - 1)], CONTROL_SPEC)
+        mujoco.mj_forward(model, data)
+        loop[k] = data.qfrc_constraint[dof]
+    stuck = np.abs(loop) < 0.1 * device.friction
+    assert stuck.any() and (~stuck).any()
+    np.testing.assert_array_equal(traj.tau_constraint, loop)
