@@ -18,6 +18,8 @@ import pytest
 from scipy.integrate import DOP853
 from scipy.integrate._ivp import dop853_coefficients as coefficients
 
+from flywheel_mj.params import Device
+from flywheel_mj.profiles import PulseTrain, SinePulse
 from flywheel_mj.reference.dop853_step import dop853_step
 
 EPS = np.finfo(float).eps
@@ -107,3 +109,32 @@ def test_the_tableau_is_scipys():
 def test_a_step_too_short_to_represent_is_refused():
     t0 = 1e6
     assert dop853_step(_arc, t0, Y0, math.nextafter(t0, math.inf), 1e-11, 1e-12) is None
+
+
+@pytest.mark.parametrize("input_mode,dt", [("held", 1e-3), ("continuous", 1e-3), ("held", 2e-2)])
+def test_the_strap_reference_on_floats_is_the_solver(monkeypatch, input_mode, dt):
+    """The strap reference takes an output step as DOP853 steps on floats where no event can
+    lie inside (`reference.strap._float_steps`: as many equal steps as the error estimate
+    accepts, none longer than the solver's max_step, so at 20 ms several), the solver
+    elsewhere. Against the solver everywhere (`_MAX_PIECES = 0`: no step on floats) on the
+    seed strap workout's first 4 s on a cone (every piece of the law nonlinear but the
+    stop's; turnarounds, slack, the stop): the same events, to 1e-9 s; the states to 1e-9 of
+    their range. Both run DOP853 at rtol 1e-11 with different steps: their global errors
+    are each ~1e-11 to 1e-10 of the range over runs of this length; the two differ here by
+    at most 1.8e-11 (the tension at 20 ms) and 1e-12 s in the events: 1e-9 leaves a margin
+    of 50 or more, and a step off by 1e-12 relative in x fails it."""
+    from flywheel_mj.reference import strap
+    dev = Device(mode="strap", wound_radius=0.16)
+    pulls = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5))
+    t = np.arange(int(round(4.0 / dt)) + 1) * dt
+    kw = dict(input=input_mode, dt=dt)
+    floats = strap.solve_strap(dev, pulls, t, **kw)
+    monkeypatch.setattr(strap, "_MAX_PIECES", 0)
+    solver = strap.solve_strap(dev, pulls, t, **kw)
+    assert [k for _, k in floats.events] == [k for _, k in solver.events]
+    assert {"turnaround", "slack", "end_stop"} <= {k for _, k in floats.events}
+    assert np.allclose([e for e, _ in floats.events], [e for e, _ in solver.events], rtol=0, atol=1e-9)
+    for name in ("x", "v", "theta", "omega", "work", "tension"):
+        a, b = getattr(floats, name), getattr(solver, name)
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.ptp(b), name
+    assert floats.nfev != solver.nfev        # two integrations, not one twice

@@ -586,18 +586,23 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
     start = point(y0_floats, t0)
     if min(start) < 0.0:                             # not on the phase's side: leave now
         return t0, y0.copy(), kinds[start.index(min(start))], 0
-    # first try the whole stretch (at most max_step): a held input's step is one phase,
-    # which one DOP853 step covers. Where that step reaches t_bound with no output inside
-    # and no event function near 0, it is taken alone (`_float_steps`: the solver's own
-    # steps, in floats, without building the solver and its dense output)
+    # first try the whole stretch as equal steps of at most max_step: a held input's step
+    # is one phase, which one DOP853 step or a few cover. Where they reach t_bound with no
+    # output inside and no event function near 0, they are taken alone (`_float_steps`:
+    # the solver's own steps, in floats, without building the solver and its dense output)
     first = min(t_bound - t0, P.max_step)
     rhs, core = _make_rhs(P, ph, force)
-    if first == t_bound - t0 and not (out.i < out.t.size and t0 < out.t[out.i] < t_bound):
-        steps = _float_steps(P, core, point, t0, y0_floats, t_bound, rtol, atol)
-        if steps is not None:
+    t_start, y_start, nfev = t0, y0, 0
+    if first > 0.0 and not (out.i < out.t.size and t0 < out.t[out.i] < t_bound):
+        t_reached, y_reached, nfev = _float_steps(P, core, point, t0, y0_floats, t_bound, rtol, atol)
+        if t_reached == t_bound:
             out.put(ph, t0, y0)
-            return t_bound, np.array(steps[0]), None, steps[1]
-    solver = DOP853(rhs, t0, y0, t_bound, rtol=rtol, atol=atol,
+            return t_bound, np.array(y_reached), None, nfev
+        if t_reached > t0:            # the solver goes on from the last step kept
+            out.put(ph, t0, y0)
+            t_start, y_start = t_reached, np.array(y_reached)
+            first = min(t_bound - t_start, P.max_step)
+    solver = DOP853(rhs, t_start, y_start, t_bound, rtol=rtol, atol=atol,
                     max_step=P.max_step, first_step=first if first > 0.0 else None)
     f_old = solver.f.copy()
     while True:
@@ -615,12 +620,12 @@ def _run_phase(P, ph, force, t0, y0, t_bound, rtol, atol, out):
             if hit is not None:
                 t_hit = hit[0]
                 out.take(ph, t_hit, dense)
-                return t_hit, dense(t_hit), kinds[hit[1]], solver.nfev
+                return t_hit, dense(t_hit), kinds[hit[1]], nfev + solver.nfev
             out.take(ph, tb, dense)
         elif out.i < out.t.size and out.t[out.i] < tb:
             out.take(ph, tb, solver.dense_output())
         if solver.status == "finished":
-            return tb, solver.y.copy(), None, solver.nfev
+            return tb, solver.y.copy(), None, nfev + solver.nfev
 
 
 def _may_cross(point, y0, y1, f0, f1, ta, tb):
@@ -651,13 +656,16 @@ _GROW = 2.0 ** -8        # an error norm below which a step twice as long passes
 
 def _float_steps(P, core, point, t0, y0, t1, rtol, atol):
     """Integrate [t0, t1] by DOP853 steps on floats (`dop853_step`, the acceptance test of
-    scipy's solver) in n equal steps: n the run's last (`_Strap.pieces`), doubled while
-    one is rejected (at most `_MAX_PIECES`), halved for the next output step after n steps
-    whose error norms all lie below 2⁻⁸ (steps twice as long would pass). Returns (y1,
-    nfev), or None where more steps would be needed, or an event function (`_event_set`'s
-    point) may reach 0 inside one: the caller then integrates with the solver and locates
-    the event on its dense output."""
-    n, nfev = P.pieces, 0
+    scipy's solver) in n equal steps, none longer than the solver's `_Strap.max_step`: n
+    the run's last (`_Strap.pieces`), doubled while one is rejected (at most
+    `_MAX_PIECES`), halved for the next output step after n steps whose error norms all
+    lie below 2⁻⁸ (steps twice as long would pass). Returns (t, y, nfev): t = t1 with y
+    the state there; else t the start of the step in which an event function
+    (`_event_set`'s point) may reach 0, with the state there (t0 and y0 where more steps
+    would be needed), from which the caller integrates with the solver and locates the
+    event on its dense output."""
+    nfev, least = 0, math.ceil((t1 - t0) / P.max_step)
+    n = max(P.pieces, least)
     while n <= _MAX_PIECES:
         h = (t1 - t0) / n
         y, worst = y0, 0.0
@@ -670,14 +678,14 @@ def _float_steps(P, core, point, t0, y0, t1, rtol, atol):
                 break
             f0, y1, f1, norm = step
             if _may_cross(point, y, y1, f0, f1, ta, tb):
-                return None
+                return ta, y, nfev
             y, worst = y1, max(worst, norm)
         else:
-            P.pieces = n // 2 if n > 1 and worst < _GROW else n
-            return y, nfev
+            P.pieces = max(n // 2, least) if n > 1 and worst < _GROW else n
+            return t1, y, nfev
         n *= 2
     P.pieces = _MAX_PIECES
-    return None
+    return t0, y0, nfev
 
 
 class _Run:
