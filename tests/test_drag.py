@@ -191,3 +191,26 @@ def test_initial_state_and_the_drag_factor():
         simulate(Device(mode="strap"), sim=Simulation(theta0=1.0))
     with pytest.raises(ParameterError, match=r"drag must be finite and in \[0, 1000\]"):
         Device(drag=-1e-4)
+
+
+@pytest.mark.parametrize("damping,friction,drag", [(0.0, 0.0, 1e-3), (0.03, 0.0, 1e-3), (0.0, 1.0, 1e-3),
+                                                   (0.03, 0.2, 1e-3), (0.03, 0.2, 0.0)])
+@pytest.mark.parametrize("omega0", [60.0, -5.0, 0.0])
+def test_a_held_input_of_no_torque_is_the_closed_form_coastdown(damping, friction, drag, omega0):
+    """`zero_order_hold` of torques that are all 0 takes the coast-down's closed form at the
+    steps' ends instead of the steps' chain (`HeldStep.run`, one step at a time with drag):
+    the same solution. Both are exact to round-off: the chain rounds at each of its 1,500
+    steps (10 ms, 15 s: the wheels with friction stop inside), a few ulp of ω each, so
+    1,500 · 4 · eps ≈ 1.3e-12 of the scale bounds their difference (measured ≤ 3e-13 over
+    12,000 steps of 1 ms); the stop counted alike (one switch, slip to stick)."""
+    from flywheel_mj.reference.closed_form import held_columns
+    from flywheel_mj.reference.held_step import HeldStep
+    kw = dict(inertia=0.18, damping=damping, friction=friction, drag=drag)
+    taus, dt = np.zeros(1500), 1e-2
+    theta, omega, work, diss, n_events = zero_order_hold(taus, dt=dt, omega0=omega0, **kw)
+    chain = held_columns(0.18, friction, taus, *HeldStep(dt=dt, **kw).run(omega0, taus))
+    tol = 1500 * 4 * EPS
+    for got, want in zip((theta, omega, work, diss), chain[:4]):
+        assert np.max(np.abs(got - want)) <= tol * max(np.max(np.abs(want)), abs(omega0), 1e-300)
+    assert n_events == chain[4]
+    assert (n_events == 1) == (friction > 0.0 and omega0 != 0.0 and omega[-1] == 0.0)

@@ -298,11 +298,20 @@ def zero_order_hold(tau, *, dt: float, inertia: float, damping: float, friction:
     Riccati form of `quadratic_drag.slip`. Returns (theta, omega, work, dissipated,
     n_events): four arrays of shape (n + 1,) at t_k = k dt (rad, rad/s, J, J) and the
     number of stick/slip switches. work = Σ τ_k Δθ_k exactly; dissipated = work − ΔK step
-    by step (exact, as the ODE holds exactly within each stretch).
+    by step (exact, as the ODE holds exactly within each stretch). No torque on any step
+    is no input at all: the coast-down's closed form (`coastdown`) at the steps' ends, the
+    same solution as the steps' chain to round-off, without stepping (with drag the chain
+    takes one step at a time).
     """
     from .held_step import HeldStep
-    step = HeldStep(dt=dt, inertia=inertia, damping=damping, friction=friction, drag=drag)
     taus = np.asarray(tau, dtype=float)
+    if taus.size and not taus.any():
+        theta, omega = coastdown(np.arange(taus.size + 1) * dt, inertia=inertia, damping=damping,
+                                 friction=friction, omega0=omega0, drag=drag)
+        stops = friction > 0.0 and omega0 != 0.0 and omega[-1] == 0.0
+        return (theta, omega, np.zeros(omega.size), -0.5 * inertia * (omega**2 - float(omega0) ** 2),
+                int(stops))
+    step = HeldStep(dt=dt, inertia=inertia, damping=damping, friction=friction, drag=drag)
     return held_columns(inertia, friction, taus, *step.run(omega0, taus))
 
 
