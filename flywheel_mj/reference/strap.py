@@ -36,8 +36,9 @@ for the phase's boundaries (all crossings of its degree-7 interpolant, not only 
 changes between step ends), each located to round-off by brentq. A phase that one output
 step covers (a held input's step; an output step on a nonlinear piece with a continuous
 input) is first tried as DOP853 steps on floats (`dop853_step`: the solver's tableau and
-acceptance test, in as many equal steps as it accepts, `_float_steps`), kept where no event function can reach 0
-inside them; the solver takes over where one may.
+acceptance test; `_float_steps`: as many equal steps as it accepts, none longer than the
+solver's), kept where no event function can reach 0 inside them; the solver goes on from
+the last one kept where one may.
 
 Held input, the fast path. Between events with held input F, a phase on a linear piece of
 the law (a plain drum's side, the stop's extension) is a linear system in z = (x, v, θ, ω,
