@@ -67,6 +67,19 @@ LAST_INPUT = plugin.state_index(plugin.INPUT_PLUGIN, "last")  # flywheel.input: 
 LAST_STRAP = plugin.state_index(plugin.STRAP_PLUGIN, "last")
 
 
+def state_offsets(model: mujoco.MjModel, spec) -> dict[int, tuple[int, int]]:
+    """{component bit: (offset, size)} of each component of a state of `spec` (an
+    mjtState mask): MuJoCo lays a state out by its components in bit order."""
+    out, offset, bit = {}, 0, 1
+    while bit <= int(spec):
+        if int(spec) & bit:
+            size = mujoco.mj_stateSize(model, bit)
+            out[bit] = (offset, size)
+            offset += size
+        bit <<= 1
+    return out
+
+
 @dataclass(frozen=True)
 class Layout:
     """Addresses of the model's named elements (read by name, never hard-coded)."""
@@ -88,18 +101,16 @@ class Layout:
     @classmethod
     def of(cls, model: mujoco.MjModel) -> "Layout":
         hinge, handle = model.joint(HINGE), model.joint(HANDLE_SLIDE)
-        before_plugin = (mujoco.mjtState.mjSTATE_TIME | mujoco.mjtState.mjSTATE_QPOS
-                         | mujoco.mjtState.mjSTATE_QVEL | mujoco.mjtState.mjSTATE_ACT
-                         | mujoco.mjtState.mjSTATE_HISTORY)
-        time_size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_TIME)
+        offsets = state_offsets(model, STATE_SPEC)
         actuators = {name: int(model.actuator(name).id) for name in (USER_TORQUE, USER_FORCE)}
         return cls(
             hinge_qpos=int(hinge.qposadr[0]), hinge_dof=int(hinge.dofadr[0]),
             handle_qpos=int(handle.qposadr[0]), handle_dof=int(handle.dofadr[0]),
             user_torque=actuators[USER_TORQUE], user_force=actuators[USER_FORCE],
             nstate=mujoco.mj_stateSize(model, STATE_SPEC),
-            state_qpos=time_size, state_qvel=time_size + model.nq,
-            state_plugin=mujoco.mj_stateSize(model, before_plugin),
+            state_qpos=offsets[int(mujoco.mjtState.mjSTATE_QPOS)][0],
+            state_qvel=offsets[int(mujoco.mjtState.mjSTATE_QVEL)][0],
+            state_plugin=offsets[int(mujoco.mjtState.mjSTATE_PLUGIN)][0],
             strap_state=int(model.plugin_stateadr[_instance(model, STRAP)]),
             input_state={i: int(model.plugin_stateadr[model.actuator_plugin[i]])
                          for i in actuators.values()},
@@ -443,22 +454,6 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
     return states, sensors
 
 
-def _state_columns(model: mujoco.MjModel, spec: int, within: int) -> list[tuple[int, int, int]]:
-    """[(offset in a `spec` state, offset in a `within` state, size)] of each component of
-    spec (a subset of within): MuJoCo lays a state out by its components in bit order."""
-    out, off_spec, off_within = [], 0, 0
-    bit = 1
-    while bit <= within:
-        if within & bit:
-            size = mujoco.mj_stateSize(model, bit)
-            if spec & bit:
-                out.append((off_spec, off_within, size))
-                off_spec += size
-            off_within += size
-        bit <<= 1
-    return out
-
-
 def constraint_torque(model: mujoco.MjModel, sim: Simulation, states: np.ndarray,
                       controls: np.ndarray, dof: int) -> np.ndarray:
     """(N + 1,) MuJoCo's constraint torque on `dof` (``qfrc_constraint``, N m: the joint's
@@ -472,11 +467,13 @@ def constraint_torque(model: mujoco.MjModel, sim: Simulation, states: np.ndarray
     configure(model, sim)
     n = len(states)
     batch = Batch(model, nsim=n, nthread=1)
-    rows, within = batch.state, int(mujoco.mjtState.mjSTATE_INTEGRATION)
+    rows = batch.state
     rows[:] = 0.0
+    in_rows = state_offsets(model, mujoco.mjtState.mjSTATE_INTEGRATION)
     inputs = controls[np.minimum(np.arange(n), len(controls) - 1)]
     for spec, values in ((STATE_SPEC, states), (CONTROL_SPEC, inputs)):
-        for a, b, size in _state_columns(model, int(spec), within):
+        for bit, (a, size) in state_offsets(model, spec).items():
+            b = in_rows[bit][0]
             rows[:, b:b + size] = values[:, a:a + size]
     torque = batch.bind("qfrc_constraint")      # bound before the call that fills it
     batch.forward()

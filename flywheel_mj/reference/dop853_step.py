@@ -23,6 +23,8 @@ from collections.abc import Callable
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
 _NS = _dop853.N_STAGES
+#: the stages of a step (f0 is the first; the rates at its end make one more evaluation)
+STAGES = _NS
 
 
 def _source(n_in: int, n: int) -> str:

@@ -267,18 +267,18 @@ class Segment:
         return self.kind == "poly" and self.c2 == 0.0
 
     def payout(self, theta):
-        """(p, p′, p″) of this stretch's formula at θ (rad; any shape, continued past its ends)."""
+        """(p, p′, p″) of this stretch's formula at θ (rad; any shape, continued past its ends):
+        arrays; for one θ given as a float (a NumPy float too), Python floats (the strap
+        reference's per-step checks, where arrays of one would cost more)."""
+        if isinstance(theta, float):
+            u = theta - self.theta_a
+            if self.kind == "arc":
+                s, c = math.sin(u), math.cos(u)
+                return self.c0 + self.c1 * s, self.c1 * c, -self.c1 * s
+            return self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u, self.c2
         u = np.asarray(theta, dtype=float) - self.theta_a
         if self.kind == "arc":
             s, c = np.sin(u), np.cos(u)
             return self.c0 + self.c1 * s, self.c1 * c, -self.c1 * s
         return (self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u,
                 np.full_like(u, self.c2))
-
-    def point(self, theta: float) -> tuple[float, float]:
-        """(p, p′) of this stretch's formula at one θ (rad), as Python floats: the per-step
-        checks of the strap reference, where `payout`'s arrays of one would cost more."""
-        u = theta - self.theta_a
-        if self.kind == "arc":
-            return self.c0 + self.c1 * math.sin(u), self.c1 * math.cos(u)
-        return self.c0 + u * (self.c1 + 0.5 * self.c2 * u), self.c1 + self.c2 * u

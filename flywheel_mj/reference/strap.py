@@ -68,13 +68,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import DOP853
-from scipy.integrate._ivp import dop853_coefficients as _dop853
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
 from ..errors import ParameterError, ReferenceFailed
 from .closed_form import forcing_pieces
-from .dop853_step import dop853_step
+from .dop853_step import STAGES as _DOP_STAGES, dop853_step
 from .pulley import PulleyGeometry, Segment
 from .stickslip import INPUTS, check_t_eval, is_number, profile_values
 
@@ -228,8 +227,7 @@ class _Phase:
 
 def _kinematics(P, ph, y):
     """(s, ṡ, k s + c ṡ, p′) at the state y (scalars) on the phase's piece."""
-    p, p1, _ = P.segs[ph.seg].payout(y[2])
-    p, p1 = float(p), float(p1)
+    p, p1, _ = P.segs[ph.seg].payout(float(y[2]))
     s = y[0] - p
     sd = y[1] - p1 * y[3]
     return s, sd, P.k * s + P.c * sd, p1
@@ -316,7 +314,7 @@ def _event_set(P, ph, y0, force_at, t0: float = 0.0):
     seg = P.segs[ph.seg]
     taut = ph.taut or not P.tension
     x, v, th, w = (abs(q) for q in y0[:4].tolist())
-    p0, p10 = (abs(q) for q in seg.point(float(y0[2])))
+    p0, p10, _ = (abs(q) for q in seg.payout(float(y0[2])))
     # the scales only grow along a run: a surface crossed at −δ of one phase is not read as
     # crossed back by the next phase's δ
     g_scale = P.seen["g"] = max(P.seen["g"], k * (x + p0) + c * (v + p10 * w))
@@ -376,7 +374,7 @@ def _event_set(P, ph, y0, force_at, t0: float = 0.0):
         return out
 
     def point(y, t):
-        p, p1 = seg.point(y[2])
+        p, p1, _ = seg.payout(y[2])
         g = k * (y[0] - p) + c * (y[1] - p1 * y[3])
         F = float(force_at(t)) if law is None else law(t, y[0], y[1])
         return [f(y, F, g, p1) for f in fns]
@@ -650,7 +648,6 @@ def _may_cross(point, y0, y1, f0, f1, ta, tb):
     return False
 
 
-_DOP_STAGES = _dop853.N_STAGES
 _MAX_PIECES = 64         # an output step in at most 64 steps on floats, else the solver
 _GROW = 2.0 ** -8        # an error norm below which a step twice as long passes (order 8)
 
