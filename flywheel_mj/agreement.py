@@ -8,6 +8,7 @@ reference over the run (max-norm), so that they stay meaningful where ω crosses
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import cast
 
@@ -33,9 +34,15 @@ class Agreement:
             "worst_time", "input")}
 
     def summary(self) -> str:
+        if math.isinf(self.max_rel_omega):   # the reference never turns: no scale to divide by
+            rel_omega = "no relative error: the reference's ω is 0 throughout"
+        else:
+            rel_omega = f"{self.max_rel_omega:.3g} relative"
+        rel_k = ("no relative error" if math.isinf(self.max_rel_kinetic)
+                 else f"{self.max_rel_kinetic:.3g} relative")
         return (f"agreement with the ODE ({self.input} input): max |Δω| = {self.max_abs_omega:.3g} rad/s "
-                f"({self.max_rel_omega:.3g} relative) at t = {self.worst_time:g} s, "
-                f"max |ΔK| = {self.max_rel_kinetic:.3g} relative, work differs by {self.work_error:.3g} J")
+                f"({rel_omega}) at t = {self.worst_time:g} s, "
+                f"max |ΔK| = {rel_k}, work differs by {self.work_error:.3g} J")
 
 
 def _rel(err: float, scale: float) -> float:

@@ -384,9 +384,11 @@ def run_plain(model: mujoco.MjModel, sim: Simulation, init: np.ndarray,
     return states, sensors
 
 
-#: Steps per `mujoco.rollout` call when events are located: after an event the next chunk
-#: starts small and doubles, so a step straddling an event wastes at most one chunk.
-CHUNK_STEPS = (16, 128)
+#: Steps per `mujoco.rollout` call when events are located: the first chunk and the one
+#: after an event, and the longest. Between, each chunk ends with the step that the
+#: stepper's look-ahead (`EventStepper.scan`) predicts an event in, so a chunk rarely runs
+#: far past one (the steps past an event are taken again).
+CHUNK_STEPS = (16, 512)
 
 
 def _rollout_chunk(model, data, states, sensors, controls, k: int, c: int, warm) -> None:
@@ -438,16 +440,21 @@ def run_fast(model: mujoco.MjModel, sim: Simulation, init: np.ndarray, controls:
         sensors[k + c] = _final_sensors(model, probe, states[k + c], controls[min(k + c, n - 1)])
         if progress is not None and (k + c) // PROGRESS_STEPS > k // PROGRESS_STEPS:
             progress(k + c, n)
-        j = stepper.first_event(states[k:k + c + 1], sensors[k:k + c + 1])
+        # the chunk's rows and the two before it, for the next chunk's look-ahead
+        lo = max(k - 2, 0)
+        j, ahead = stepper.scan(states[lo:k + c + 1], sensors[lo:k + c + 1], k - lo, CHUNK_STEPS[1])
         if j is None:
             warm = data.qacc_warmstart[None, :].copy()
-            k, chunk = k + c, min(2 * chunk, CHUNK_STEPS[1])
+            k, chunk = k + c, ahead or min(2 * chunk, CHUNK_STEPS[1])
             continue
         mujoco.mj_setState(model, handler, states[k + j], STATE_SPEC)
+        located = len(stepper.log)
         stepper.step(handler, k + j)
         mujoco.mj_getState(model, handler, states[k + j + 1], STATE_SPEC)
         warm = handler.qacc_warmstart[None, :].copy()
-        k, chunk = k + j + 1, CHUNK_STEPS[0]
+        # a step that located nothing (a slipping wheel in the stop's band) is most often
+        # followed by another: one step next, then as the look-ahead says
+        k, chunk = k + j + 1, CHUNK_STEPS[0] if len(stepper.log) > located else 1
     sensors[n] = _final_sensors(model, probe, states[n], controls[n - 1])
     if progress is not None:
         progress(n, n)

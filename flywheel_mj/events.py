@@ -74,6 +74,30 @@ STOP_HOLD_MARGIN = float(np.nextafter(0.0, 1.0))
 HOLD_FRICTION = 1e12
 
 
+def _first_root_ahead(q0: float, q1: float, q2: float) -> int | None:
+    """The step, counted from the last of three equally spaced samples q0, q1, q2, at whose
+    end the quadratic through them (Newton's backward form, q(n) = q2 + n·∇q +
+    n(n + 1)/2·∇²q) first changes sign or reaches 0: ⌈n*⌉ of its smallest root n* > 0;
+    None if it has none (a double root, which touches 0 without crossing, counts as none)."""
+    d1, d2 = q2 - q1, q2 - 2.0 * q1 + q0
+    a, b, c = 0.5 * d2, d1 + 0.5 * d2, q2
+    roots: tuple[float, ...]
+    if a == 0.0:
+        roots = (-c / b,) if b != 0.0 else ()
+    else:
+        disc = b * b - 4.0 * a * c
+        if disc <= 0.0:
+            return None
+        r = math.sqrt(disc)
+        # the two roots without cancellation: q = −(b + sign(b)·r)/2, roots q/a and c/q
+        half = -0.5 * (b + math.copysign(r, b))
+        roots = (half / a, c / half) if half != 0.0 else (0.0,)
+    ahead = [n for n in roots if n > 0.0 and math.isfinite(n)]
+    if not ahead:
+        return None
+    return max(1, math.ceil(min(ahead)))
+
+
 class EventStepper:
     """Grid steps of one model and run, with its events located.
 
@@ -148,46 +172,53 @@ class EventStepper:
         # located) or not (the step is taken on it: the Coulomb law's constant torque).
         self.stop_band = STOP_BAND * dt * friction / inertia
         self.state = np.empty(layout.nstate)
+        # (kind, τ) → the branch's state and warm start at τ into the current sub-step, as
+        # `_locate` reached them (`_branch_to` takes them instead of stepping again)
+        self._ends: dict[tuple[str, float], tuple[np.ndarray, np.ndarray]] = {}
 
     # -- what a state says ------------------------------------------------------------
     def straddled(self, a: dict, b: dict) -> dict:
-        """Kind → boolean array: which steps from samples `a` to `b` straddle an event of
-        that kind. Samples hold arrays (or floats) of ω (rad/s), θ (rad) and k·s + c·ṡ (N)."""
-        wa, wb = np.asarray(a["omega"]), np.asarray(b["omega"])
-        none = np.zeros(np.broadcast(wa, wb).shape, dtype=bool)
+        """Kind → boolean (array): which steps from samples `a` to `b` straddle an event of
+        that kind. Samples hold arrays, or floats for one step (a grid step's sub-steps:
+        plain Python arithmetic then, 10× cheaper than numpy's on one element), of ω
+        (rad/s), θ (rad), k·s + c·ṡ (N), ..."""
+        wa, wb = a["omega"], b["omega"]
+        arrays = isinstance(wa, np.ndarray)
+        none = np.zeros(np.broadcast(wa, wb).shape, dtype=bool) if arrays else False
+        larger = np.maximum if arrays else max
         out = {}
         if self.friction > 0.0:
-            moving_a, moving_b = np.abs(wa) > STUCK_SPEED, np.abs(wb) > STUCK_SPEED
-            band = np.maximum(self.stop_band, STOP_BAND * np.abs(wb - wa))
-            slowing = np.abs(wb) < np.abs(wa)
-            out["stop"] = moving_a & ((wa * wb < 0.0) | ((np.abs(wb) <= band) & slowing))
+            moving_a, moving_b = abs(wa) > STUCK_SPEED, abs(wb) > STUCK_SPEED
+            band = larger(self.stop_band, STOP_BAND * abs(wb - wa))
+            slowing = abs(wb) < abs(wa)
+            out["stop"] = moving_a & ((wa * wb < 0.0) | ((abs(wb) <= band) & slowing))
             # stuck, below τ_c at the start; moving, or above τ_c, at the end (the friction
             # constraint may hold the wheel a step longer than the Coulomb law does)
-            fa = np.abs(np.asarray(a["torque"])) - self.friction
-            fb = np.abs(np.asarray(b["torque"])) - self.friction
-            out["breakaway"] = ~moving_a & (fa < 0.0) & (moving_b | (fb > 0.0))
+            fa = abs(a["torque"]) - self.friction
+            fb = abs(b["torque"]) - self.friction
+            out["breakaway"] = (abs(wa) <= STUCK_SPEED) & (fa < 0.0) & (moving_b | (fb > 0.0))
         if self.strap:
-            ga, gb = np.asarray(a["g"]), np.asarray(b["g"])
+            ga, gb = a["g"], b["g"]
             crossing = (ga * gb < 0.0) if self.tension_model else none
             # a slack or taut phase shorter than the step: both ends on one side, and the
             # step's stage-weighted record shows a stage on the other (T̄ ≠ ḡ while taut at
             # both ends: some stage was clipped; T̄ > 0 while slack at both ends)
-            tbar, gbar = np.asarray(b["tbar"]), np.asarray(b["gbar"])
+            tbar, gbar = b["tbar"], b["gbar"]
             blip_slack = (ga > 0.0) & (gb > 0.0) & (tbar != gbar) if self.tension_model else none
             blip_taut = (ga < 0.0) & (gb < 0.0) & (tbar > 0.0) if self.tension_model else none
             out["slack"] = (crossing & (ga > 0.0)) | blip_slack
             out["taut"] = (crossing & (ga < 0.0)) | blip_taut
-            ta, tb = np.asarray(a["theta"]), np.asarray(b["theta"])
-            crossed = none.copy()
+            ta, tb = a["theta"], b["theta"]
+            crossed = none | False   # a new array, or a bool
             for join in self.joins:
-                crossed |= (ta - join) * (tb - join) < 0.0
+                crossed = crossed | ((ta - join) * (tb - join) < 0.0)
             out["turnaround" if self.geometry.turnaround == "kink" else "join"] = crossed
         if self.slide_limited:
-            xa, xb = np.asarray(a["x"]), np.asarray(b["x"])
+            xa, xb = a["x"], b["x"]
             out["end_stop"] = (xa >= 0.0) & (xb < 0.0)
             out["end_release"] = (xa < 0.0) & (xb >= 0.0)
             if self.stop_ab is not None:
-                pa, pb = np.asarray(a["push"]), np.asarray(b["push"])
+                pa, pb = a["push"], b["push"]
                 out["stop_eased"] = (xa < 0.0) & (xb < 0.0) & (pa > 0.0) & (pb <= 0.0)
         return out
 
@@ -197,42 +228,83 @@ class EventStepper:
 
     def straddles(self, states: np.ndarray, sensors: np.ndarray) -> bool:
         """Whether the one step between two states (rows) straddles an event."""
-        return self.first_event(states, sensors) is not None
+        return self.scan(states, sensors)[0] is not None
 
-    def first_event(self, states: np.ndarray, sensors: np.ndarray) -> int | None:
-        """Index j of the first step (states[j] → states[j + 1]) that straddles an event."""
-        samples = self.samples(states, sensors)
-        a = {key: v[:-1] for key, v in samples.items()}
-        b = {key: v[1:] for key, v in samples.items()}
-        hits = np.zeros(len(states) - 1, dtype=bool)
+    def scan(self, states: np.ndarray, sensors: np.ndarray, first: int = 0,
+             horizon: int = 0) -> tuple[int | None, int]:
+        """(j, ahead) of consecutive grid states (rows) and their sensor values: j, the
+        first step at or after row `first` (states[j] → states[j + 1], counted from
+        `first`) that straddles an event, or None; and, with none and `horizon` > 0, the
+        length of the next chunk of a run that goes on from the last row (`_steps_ahead`
+        of the last three rows), else 0."""
+        s = self.samples(states, sensors)
+        a = {key: v[first:-1] for key, v in s.items()}
+        b = {key: v[first + 1:] for key, v in s.items()}
+        hits = np.zeros(len(states) - 1 - first, dtype=bool)
         for mask in self.straddled(a, b).values():
             hits |= mask
-        return int(np.argmax(hits)) if hits.any() else None
+        if hits.any():
+            return int(np.argmax(hits)), 0
+        if horizon <= 0 or len(states) < 3:
+            return None, 0
+        return None, self._steps_ahead({key: v[-3:] for key, v in s.items()}, horizon)
+
+    def _steps_ahead(self, s: dict, horizon: int) -> int:
+        """The steps up to and including the first step that a quadratic through three
+        consecutive samples of the event functions (`s`, as `samples` gives them) predicts
+        to straddle an event; `horizon` if none does within it. Only a run's chunking reads
+        it: a wrong guess costs a short chunk or a wasted stretch of one, never a
+        different trajectory."""
+        series, lead = [], []
+        if self.strap:
+            series += [s["theta"] - join for join in self.joins]
+            if self.tension_model:
+                series.append(s["g"])
+        if self.slide_limited:
+            series.append(s["x"])
+            if self.stop_ab is not None and self.strap and s["x"][-1] < 0.0:
+                series.append(s["push"])
+        lead += [0] * len(series)
+        if self.friction > 0.0:
+            if abs(s["omega"][-1]) > STUCK_SPEED:
+                # a stop is taken up once |ω| is within STOP_BAND steps' change of 0
+                series.append(s["omega"])
+                lead.append(int(STOP_BAND) + 1)
+            else:
+                series.append(np.abs(s["torque"]) - self.friction)
+                lead.append(0)
+        best = horizon
+        for (q0, q1, q2), ahead in zip(series, lead):
+            n = _first_root_ahead(float(q0), float(q1), float(q2))
+            if n is not None and n - ahead < best:
+                best = max(1, n - ahead)
+        return best
 
     def samples(self, states: np.ndarray, sensors: np.ndarray) -> dict:
-        """ω, θ, k·s + c·ṡ of full physics states (rows) and their sensor values."""
+        """ω, θ, k·s + c·ṡ, ... of full physics states (rows, or one state) and their
+        sensor values."""
         lay = self.lay
         rec = lay.strap_record
-        x = states[:, lay.state_qpos + self.slide_qpos]
-        push = np.zeros(len(states))
+        x = states[..., lay.state_qpos + self.slide_qpos]
+        none = np.zeros(states.shape[:-1])
+        push = none
         if self.stop_ab is not None and self.strap:
             # a_ref − a_unc of the limit, a_unc = (F − T)/m on the slide (no other force there)
             b_s, k_s = self.stop_ab
-            v = states[:, lay.state_qvel + self.slide_dof]
-            a_unc = (sensors[:, self.force_adr] - sensors[:, self.tension_adr]) / self.slide_mass
+            v = states[..., lay.state_qvel + self.slide_dof]
+            a_unc = (sensors[..., self.force_adr] - sensors[..., self.tension_adr]) / self.slide_mass
             push = -b_s * v - k_s * x - a_unc
-        return {"omega": states[:, lay.state_qvel + self.dof],
-                "theta": states[:, lay.state_qpos + self.qpos],
-                "g": sensors[:, self.g_adr] if self.strap else np.zeros(len(states)),
-                "torque": sensors[:, self.torque_adr].sum(axis=1),
+        return {"omega": states[..., lay.state_qvel + self.dof],
+                "theta": states[..., lay.state_qpos + self.qpos],
+                "g": sensors[..., self.g_adr] if self.strap else none,
+                "torque": sensors[..., self.torque_adr].sum(axis=-1),
                 "x": x, "push": push,
-                "tbar": states[:, rec], "gbar": states[:, rec + 2]}
+                "tbar": states[..., rec], "gbar": states[..., rec + 2]}
 
     def sample(self, data: mujoco.MjData) -> dict:
         """`samples` of the current state (its sensors as the last mj_forward left them)."""
         mujoco.mj_getState(self.model, data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        one = self.samples(self.state[None], data.sensordata[None])
-        return {key: float(v[0]) for key, v in one.items()}
+        return {key: float(v) for key, v in self.samples(self.state, data.sensordata).items()}
 
     # -- one grid step ------------------------------------------------------------------
     def step(self, data: mujoco.MjData, k: int) -> None:
@@ -245,6 +317,7 @@ class EventStepper:
         records: list[tuple] = []
         for _ in range(MAX_EVENTS_PER_STEP + 1):
             span = h - offset
+            self._ends = {}   # (kind, τ) → the branch's state and warm start at τ, as `_locate` left them
             a = self._forward_sample(data, k, offset, held_torque)
             saved = np.empty(self.lay.nstate)
             mujoco.mj_getState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -277,8 +350,7 @@ class EventStepper:
             mujoco.mj_setState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
             data.qacc_warmstart[:] = warm
             if tau > 0.0:
-                with self._branch(data, kind, a):
-                    self._substep(data, k, offset, tau, held_torque)
+                self._branch_to(data, kind, tau, saved, warm, k, offset, a, held_torque)
                 records.append((tau, self._records(data)))
             if kind == "stop":
                 data.qvel[self.dof] = 0.0
@@ -310,6 +382,9 @@ class EventStepper:
             with self._branch(data, kind, a):
                 if tau > 0.0:
                     self._substep(data, k, offset, tau, held_torque)
+                    end = np.empty(self.lay.nstate)
+                    mujoco.mj_getState(self.model, data, end, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                    self._ends[(kind, tau)] = (end, data.qacc_warmstart.copy())
                 return self._event_value(kind, data, k, offset + tau, held_torque)
 
         def changes(u, v):
@@ -348,11 +423,22 @@ class EventStepper:
     def _slips_through(self, data, saved, warm, k, offset, span, a, held_torque) -> bool:
         """Steps `data` over the span on the slipping branch from `saved`; True if ω keeps
         its sign (the wheel slips all the way), else restores nothing and returns False."""
+        self._branch_to(data, "stop", span, saved, warm, k, offset, a, held_torque)
+        return float(data.qvel[self.dof]) * a["omega"] > 0.0
+
+    def _branch_to(self, data, kind, tau, saved, warm, k, offset, a, held_torque) -> None:
+        """`data` at τ (s) into the sub-step on `kind`'s branch from `saved` (and its warm
+        start): the state `_locate` reached there if it stepped to τ (the same sub-step, so
+        the same numbers), else the sub-step taken."""
+        end = self._ends.get((kind, tau))
+        if end is not None:
+            mujoco.mj_setState(self.model, data, end[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            data.qacc_warmstart[:] = end[1]
+            return
         mujoco.mj_setState(self.model, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         data.qacc_warmstart[:] = warm
-        with self._branch(data, "stop", a):
-            self._substep(data, k, offset, span, held_torque)
-        return float(data.qvel[self.dof]) * a["omega"] > 0.0
+        with self._branch(data, kind, a):
+            self._substep(data, k, offset, tau, held_torque)
 
     def _event_value(self, kind, data, k, offset, held_torque) -> float:
         if kind == "stop":

@@ -174,8 +174,14 @@ class PulseTrain:
         """τ_user at times t (s), any shape; returns float array of that shape."""
         t = np.asarray(t, dtype=float)
         out = np.zeros_like(t)
+        if t.size == 0:
+            return out
+        # a pulse is 0 outside [s, s + duration]: the reps that no t reaches add nothing
+        lo, hi, length = float(np.min(t)), float(np.max(t)), self.pulse.duration
         scales = self.scales or (1.0,) * len(self.starts)
         for s, scale in zip(self.starts, scales):
+            if hi < s or lo > s + length:
+                continue
             out = out + scale * self.pulse.value(t - s)
         return out
 

@@ -99,6 +99,71 @@ def test_fast_path_equals_plain_loop_with_events(device, profile, sim):
         np.testing.assert_array_equal(column, plain.columns()[name], err_msg=name)
 
 
+def test_the_look_ahead_is_the_quadratics_first_root():
+    """`_first_root_ahead` in closed form against numpy's roots of the same quadratic
+    (Newton's backward form through three samples, expanded as a polynomial): ⌈n*⌉ of its
+    smallest root n* > 0, or None. Random samples of mixed scales and the exact cases (a
+    linear trend, a root on the grid, a double root at 0 that does not cross). Where the
+    samples on the integer grid change sign, the look-ahead names that step or an earlier
+    one (two roots inside one step: a phase shorter than a step)."""
+    from numpy.polynomial import Polynomial
+
+    from flywheel_mj.events import _first_root_ahead
+    grid = np.arange(0, 4001, dtype=float)
+    rng = np.random.default_rng(11)
+    cases = [(3.0, 2.0, 1.0), (2.0, 1.0, 0.5), (-1.0, -0.5, -0.25), (1.0, 0.25, 0.0),
+             (4.0, 1.0, 0.0), (1.0, 1.0, 1.0)]
+    cases += [tuple(rng.normal(0.0, 1.0, 3) * 10.0 ** rng.integers(-6, 4)) for _ in range(3000)]
+    ahead = 0
+    for q0, q1, q2 in cases:
+        d1, d2 = q2 - q1, q2 - 2.0 * q1 + q0
+        N = Polynomial([0.0, 1.0])
+        poly = q2 + d1 * N + 0.5 * d2 * N * (N + 1.0)
+        roots = [r.real for r in poly.roots() if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real))
+                 and r.real > 0.0] if poly.degree() > 0 else []
+        got = _first_root_ahead(q0, q1, q2)
+        if not roots:
+            assert got is None, (q0, q1, q2, got)
+            continue
+        n_star = min(roots)
+        want = max(1, math.ceil(n_star))
+        near = abs(n_star - round(n_star)) <= 1e-7 * max(1.0, n_star)   # round-off decides
+        assert got is not None and (got == want or near and abs(got - want) <= 1), (q0, q1, q2, got, want)
+        values = poly(grid)
+        hit = (values[:-1] * values[1:] < 0.0) | ((values[1:] == 0.0) & (values[:-1] != 0.0))
+        if hit.any():
+            assert got <= int(np.argmax(hit)) + 1 + near
+        ahead += 1
+    assert ahead >= 1000   # most random cases have a root ahead
+    assert _first_root_ahead(3.0, 2.0, 1.0) == 1 and _first_root_ahead(1.0, 1.0, 1.0) is None
+    assert _first_root_ahead(4.0, 1.0, 0.0) is None    # q = n²: touches 0 at n = 0 only
+
+
+def test_the_look_ahead_keeps_the_redone_steps_few():
+    """The rollout path ends each chunk with the step an event is predicted in: of the seed
+    strap workout's 8000 steps and 24 events, the rollout takes at most 2% more steps than
+    the run has (each event's chunk stops at or just past it; without the look-ahead,
+    chunks that doubled from 16 to 128 redid 1340 steps, 17%). Only the chunking changes:
+    the trajectory is the plain loop's (the test above)."""
+    import flywheel_mj.driver as driver
+    rolled = []
+    original = driver._rollout_chunk
+
+    def counted(model, data, states, sensors, controls, k, c, warm):
+        rolled.append(c)
+        return original(model, data, states, sensors, controls, k, c, warm)
+
+    try:
+        driver._rollout_chunk = counted
+        traj = simulate(STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), Simulation())
+    finally:
+        driver._rollout_chunk = original
+    steps = len(traj.t) - 1
+    assert len(traj.meta["located_events"]) >= 20
+    assert steps <= sum(rolled) <= 1.02 * steps
+    assert len(rolled) <= steps / driver.CHUNK_STEPS[1] + 4 * len(traj.meta["located_events"])
+
+
 def test_energy_accounting_closes_across_events():
     """The sub-steps' stage-weighted records, weighted by their lengths, are what the
     integrator applied over the grid step: W = ΔK + ΔU + D still closes (D at the axle law

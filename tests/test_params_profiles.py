@@ -56,6 +56,26 @@ def test_pulse_shapes_and_breakpoints():
     assert seed_workout().windows() == ((0.0, 2.0), (2.5, 4.5), (5.0, 7.0))
 
 
+@pytest.mark.parametrize("pulse", [SinePulse(1.5, 2.0), ConstantPulse(-0.7, 0.8),
+                                   TrapezoidPulse(2.0, rise=0.5, hold=1.0, fall=0.5)],
+                         ids=["sine", "constant", "trapezoid"])
+def test_a_train_skips_only_the_reps_that_add_nothing(pulse):
+    """A train evaluates only the reps whose window [s, s + duration] some t reaches: the
+    same numbers, bit for bit, as the sum over every rep, at random times and on the
+    windows' edges, for any subset of times."""
+    train = PulseTrain(pulse, (0.0, 2.5, 5.0), (1.0, 0.9, 0.81))
+    rng = np.random.default_rng(3)
+    edges = np.array([s + u for s in train.starts for u in (0.0, pulse.duration)])
+    t = np.concatenate([rng.uniform(-1.0, 9.0, 400), edges, np.nextafter(edges, -np.inf),
+                        np.nextafter(edges, np.inf)])
+    every = sum(scale * pulse.value(t - s) for s, scale in zip(train.starts, train.scales))
+    np.testing.assert_array_equal(train(t), every)
+    for part in (t[:1], t[:3], edges[2:4], t[400:401]):
+        every = sum(scale * pulse.value(part - s) for s, scale in zip(train.starts, train.scales))
+        np.testing.assert_array_equal(train(part), every)
+    assert train(np.array([])).shape == (0,)
+
+
 def test_reps_and_rest():
     prof = PulseTrain.from_reps(SinePulse(1.0, 2.0), 4, 0.5)
     assert prof.starts == (0.0, 2.5, 5.0, 7.5)

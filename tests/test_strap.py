@@ -248,3 +248,23 @@ def test_an_agreement_outside_the_validated_bound_warns():
     assert [w.category for w in caught] == [FlywheelWarning]
     line = str(caught[0].message)
     assert "\n" not in line and line.startswith("MuJoCo is") and "validate holds" in line
+
+
+def test_the_agreement_of_a_wheel_that_never_turns_has_no_relative_error():
+    """A cone that narrows to a nanometre: the effective mass m + I/R² at the start is
+    5e16 kg, the wheel does not turn in MuJoCo or the reference, and their difference
+    (round-off, ~1e-26 rad/s) has no scale to be relative to. The printed line says so
+    instead of "inf relative"; summary.json writes null (the JSON of an undefined ratio),
+    and the bound it is held to is absolute below 1 rad/s (`validate.run_bound`)."""
+    import warnings
+
+    from flywheel_mj.agreement import agreement
+    dev = STRAP.replace(wound_radius=1e-9)
+    traj = simulate(dev, PULLS, Simulation(t_end=0.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # nor is it warned of as outside validate's bound
+        agree = agreement(traj, PULLS)
+    assert np.max(np.abs(agree.reference.omega)) == 0.0
+    line = agree.summary()
+    assert "inf" not in line and "the reference's ω is 0 throughout" in line
+    assert agree.max_abs_omega < 1e-20
