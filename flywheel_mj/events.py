@@ -32,7 +32,8 @@ constraint off; the stuck wheel with the friction raised out of reach; the strap
 slack law, or the piece of the winding law, held by the plugin's branch locks; the
 handle free of the end stop, its limit off). The event time is the root of
 the event function (ω; |τ| − τ_c; k·s + c·ṡ; θ − the join; x) over the sub-step length, found by
-the Illinois method from MuJoCo's own sub-steps to a few ulps of dt. The stepper steps
+the Anderson-Björck method (a regula falsi) from MuJoCo's own sub-steps to a few ulps of
+dt, or until the function's value past the root is its round-off. The stepper steps
 exactly to it with a shortened ``opt.timestep`` (and the friction constraint's time
 constant scaled with it), applies the event (a stop sets ω = 0 exactly), and finishes the
 rest of the grid step the same way, so the output grid stays uniform.
@@ -66,8 +67,11 @@ STUCK_SPEED = 1e-13
 STOP_BAND = 4.0
 #: Events located within one grid step before the rest is taken as a plain step.
 MAX_EVENTS_PER_STEP = 8
-#: The root is bracketed to this fraction of the step (a few ulps of the sub-step time).
+#: The root is bracketed to this fraction of the step (a few ulps of the sub-step time),
 ROOT_TOL = 1e-13
+#: or the event function's value past it is within this fraction of its change over the
+#: step (its round-off: a root cannot be resolved further than its sign is).
+ROOT_FTOL = 1e-10
 #: The end stop held on at x = 0 after a located entry: the limit acts where x < margin.
 STOP_HOLD_MARGIN = float(np.nextafter(0.0, 1.0))
 #: The stuck branch: a friction torque no input of the actuators' range can overcome.
@@ -399,7 +403,16 @@ class EventStepper:
         if not changes(f_lo, f_hi):
             return None
         side = 0
-        for _ in range(200):  # Illinois (regula falsi that halves the stale end's weight)
+        # near the root the event function is round-off (a tension of ±1e-12 N where k·s
+        # and c·ṡ cancel), so its sign there is noise: the past side's value within
+        # ROOT_FTOL of the function's change over the bracket ends the search (the event
+        # time then within about ROOT_FTOL·h)
+        f_floor = ROOT_FTOL * abs(f_hi - f_lo)
+        for _ in range(200):
+            # Anderson-Björck: regula falsi that, when one end is kept twice, scales its
+            # value by 1 − f(τ)/f(replaced end) (or ½, the Illinois factor, if that is not
+            # positive): superlinear (order 1.7 against Illinois's 1.44) on these smooth
+            # event functions, so fewer sub-steps per event
             tau = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
             if not lo < tau < hi:
                 tau = 0.5 * (lo + hi)
@@ -407,14 +420,18 @@ class EventStepper:
             if f_tau == 0.0:
                 return tau
             if math.copysign(1.0, f_tau) == math.copysign(1.0, f_hi):
-                hi, f_hi = tau, f_tau
                 if side == 1:
-                    f_lo *= 0.5
+                    m = 1.0 - f_tau / f_hi
+                    f_lo *= m if m > 0.0 else 0.5
+                hi, f_hi = tau, f_tau
                 side = 1
+                if abs(f_hi) <= f_floor:
+                    break
             else:
-                lo, f_lo = tau, f_tau
                 if side == -1:
-                    f_hi *= 0.5
+                    m = 1.0 - f_tau / f_lo
+                    f_hi *= m if m > 0.0 else 0.5
+                lo, f_lo = tau, f_tau
                 side = -1
             if hi - lo <= ROOT_TOL * self.h:
                 break

@@ -164,6 +164,39 @@ def test_the_look_ahead_keeps_the_redone_steps_few():
     assert len(rolled) <= steps / driver.CHUNK_STEPS[1] + 4 * len(traj.meta["located_events"])
 
 
+def test_an_event_is_located_in_few_evaluations():
+    """The root of each event function is found from MuJoCo's own sub-steps by a
+    superlinear regula falsi (Anderson-Björck) that stops once the value past the root is
+    its round-off: on the seed strap workout's 24 events (turnaround joins, slack ↔ taut,
+    stops, the housing), at most 5 evaluations per location on average (the two ends of
+    the step and about three iterates; Illinois, chasing the tension's ±1e-12 N sign
+    noise to 1e-13 of the step, took 6.5)."""
+    import flywheel_mj.events as events
+    counts = []
+    original = events.EventStepper._locate
+
+    def counted(self, kind, *args):
+        before = calls[0]
+        tau = original(self, kind, *args)
+        counts.append(calls[0] - before)
+        return tau
+
+    calls = [0]
+    value = events.EventStepper._event_value
+
+    def counted_value(self, *args):
+        calls[0] += 1
+        return value(self, *args)
+
+    try:
+        events.EventStepper._locate, events.EventStepper._event_value = counted, counted_value
+        traj = simulate(STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), Simulation(input="held"))
+    finally:
+        events.EventStepper._locate, events.EventStepper._event_value = original, value
+    assert len(traj.meta["located_events"]) >= 20
+    assert np.mean(counts) <= 5.0, np.mean(counts)
+
+
 def test_energy_accounting_closes_across_events():
     """The sub-steps' stage-weighted records, weighted by their lengths, are what the
     integrator applied over the grid step: W = ΔK + ΔU + D still closes (D at the axle law
