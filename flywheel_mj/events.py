@@ -184,7 +184,7 @@ class EventStepper:
     def straddled(self, a: dict, b: dict) -> dict:
         """Kind → boolean (array): which steps from samples `a` to `b` straddle an event of
         that kind. Samples hold arrays, or floats for one step (a grid step's sub-steps:
-        plain Python arithmetic then, 10× cheaper than numpy's on one element), of ω
+        plain Python arithmetic then, 7× cheaper than numpy's on one element), of ω
         (rad/s), θ (rad), k·s + c·ṡ (N), ..."""
         wa, wb = a["omega"], b["omega"]
         arrays = isinstance(wa, np.ndarray)
