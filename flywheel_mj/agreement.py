@@ -34,15 +34,13 @@ class Agreement:
             "worst_time", "input")}
 
     def summary(self) -> str:
-        if math.isinf(self.max_rel_omega):   # the reference never turns: no scale to divide by
-            rel_omega = "no relative error: the reference's ω is 0 throughout"
-        else:
-            rel_omega = f"{self.max_rel_omega:.3g} relative"
-        rel_k = ("no relative error" if math.isinf(self.max_rel_kinetic)
-                 else f"{self.max_rel_kinetic:.3g} relative")
+        def relative(x: float, why: str = "") -> str:
+            # inf: the reference never moves (`_rel`), no scale to divide by
+            return f"no relative error{why}" if math.isinf(x) else f"{x:.3g} relative"
+        at_rest = ": the reference's ω is 0 throughout"
         return (f"agreement with the ODE ({self.input} input): max |Δω| = {self.max_abs_omega:.3g} rad/s "
-                f"({rel_omega}) at t = {self.worst_time:g} s, "
-                f"max |ΔK| = {rel_k}, work differs by {self.work_error:.3g} J")
+                f"({relative(self.max_rel_omega, at_rest)}) at t = {self.worst_time:g} s, "
+                f"max |ΔK| = {relative(self.max_rel_kinetic)}, work differs by {self.work_error:.3g} J")
 
 
 def _rel(err: float, scale: float) -> float:

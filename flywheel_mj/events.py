@@ -95,7 +95,7 @@ def _first_root_ahead(q0: float, q1: float, q2: float) -> int | None:
         r = math.sqrt(disc)
         # the two roots without cancellation: q = −(b + sign(b)·r)/2, roots q/a and c/q
         half = -0.5 * (b + math.copysign(r, b))
-        roots = (half / a, c / half) if half != 0.0 else (0.0,)
+        roots = (half / a, c / half)   # half ≠ 0: r > 0
     ahead = [n for n in roots if n > 0.0 and math.isfinite(n)]
     if not ahead:
         return None
@@ -259,26 +259,23 @@ class EventStepper:
         to straddle an event; `horizon` if none does within it. Only a run's chunking reads
         it: a wrong guess costs a short chunk or a wasted stretch of one, never a
         different trajectory."""
-        series, lead = [], []
+        series = []   # (three samples of an event function, steps its event comes before the root)
         if self.strap:
-            series += [s["theta"] - join for join in self.joins]
+            series += [(s["theta"] - join, 0) for join in self.joins]
             if self.tension_model:
-                series.append(s["g"])
+                series.append((s["g"], 0))
         if self.slide_limited:
-            series.append(s["x"])
+            series.append((s["x"], 0))
             if self.stop_ab is not None and self.strap and s["x"][-1] < 0.0:
-                series.append(s["push"])
-        lead += [0] * len(series)
+                series.append((s["push"], 0))
         if self.friction > 0.0:
             if abs(s["omega"][-1]) > STUCK_SPEED:
                 # a stop is taken up once |ω| is within STOP_BAND steps' change of 0
-                series.append(s["omega"])
-                lead.append(int(STOP_BAND) + 1)
+                series.append((s["omega"], int(STOP_BAND) + 1))
             else:
-                series.append(np.abs(s["torque"]) - self.friction)
-                lead.append(0)
+                series.append((np.abs(s["torque"]) - self.friction, 0))
         best = horizon
-        for (q0, q1, q2), ahead in zip(series, lead):
+        for (q0, q1, q2), ahead in series:
             n = _first_root_ahead(float(q0), float(q1), float(q2))
             if n is not None and n - ahead < best:
                 best = max(1, n - ahead)
@@ -321,7 +318,7 @@ class EventStepper:
         records: list[tuple] = []
         for _ in range(MAX_EVENTS_PER_STEP + 1):
             span = h - offset
-            self._ends = {}   # (kind, τ) → the branch's state and warm start at τ, as `_locate` left them
+            self._ends = {}   # the branch states of this sub-step's locations
             a = self._forward_sample(data, k, offset, held_torque)
             saved = np.empty(self.lay.nstate)
             mujoco.mj_getState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -351,11 +348,12 @@ class EventStepper:
                 records.append((span, self._records(data)))
                 break
             tau, kind = best
-            mujoco.mj_setState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            data.qacc_warmstart[:] = warm
             if tau > 0.0:
                 self._branch_to(data, kind, tau, saved, warm, k, offset, a, held_torque)
                 records.append((tau, self._records(data)))
+            else:
+                mujoco.mj_setState(m, data, saved, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+                data.qacc_warmstart[:] = warm
             if kind == "stop":
                 data.qvel[self.dof] = 0.0
             if kind in ("end_stop", "end_release"):
