@@ -303,9 +303,24 @@ class EventStepper:
                 "tbar": states[..., rec], "gbar": states[..., rec + 2]}
 
     def sample(self, data: mujoco.MjData) -> dict:
-        """`samples` of the current state (its sensors as the last mj_forward left them)."""
-        mujoco.mj_getState(self.model, data, self.state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        return {key: float(v) for key, v in self.samples(self.state, data.sensordata).items()}
+        """`samples` of the current state (its sensors as the last mj_forward left them), in
+        floats read from `data` itself: the same arithmetic, in the same order, as
+        `samples` (tested equal), without the state's copy and numpy's per-call cost."""
+        qpos, qvel, sens = data.qpos, data.qvel, data.sensordata
+        x = float(qpos[self.slide_qpos])
+        push = 0.0
+        if self.stop_ab is not None and self.strap:
+            b_s, k_s = self.stop_ab
+            a_unc = (float(sens[self.force_adr]) - float(sens[self.tension_adr])) / self.slide_mass
+            push = -b_s * float(qvel[self.slide_dof]) - k_s * x - a_unc
+        torque = float(sens[self.torque_adr[0]])
+        for adr in self.torque_adr[1:]:
+            torque += float(sens[adr])
+        rec = self.lay.strap_record - self.lay.state_plugin
+        plugin = data.plugin_state
+        return {"omega": float(qvel[self.dof]), "theta": float(qpos[self.qpos]),
+                "g": float(sens[self.g_adr]) if self.strap else 0.0, "torque": torque,
+                "x": x, "push": push, "tbar": float(plugin[rec]), "gbar": float(plugin[rec + 2])}
 
     # -- one grid step ------------------------------------------------------------------
     def step(self, data: mujoco.MjData, k: int) -> None:

@@ -66,9 +66,12 @@
   <!-- RK4 at 1 ms is the default; the driver sets integrator and timestep per run.
        Autoreset is disabled so that a diverging run leaves NaN behind instead of
        silently starting over (the driver checks for it). One no-slip iteration holds a
-       stuck wheel exactly still (without it the soft friction constraint creeps). -->
+       stuck wheel exactly still (without it the soft friction constraint creeps). No geom
+       collides (the "flywheel" class below), so the contact pipeline is off: the same
+       numbers bit for bit, 11% less time per step (an RK4 step of `mujoco.rollout`
+       measured at 26.3 against 23.5 us). -->
   <option timestep="0.001" integrator="RK4" noslip_iterations="1">
-    <flag autoreset="disable"/>
+    <flag autoreset="disable" contact="disable"/>
   </option>
 
   <visual>

@@ -164,6 +164,42 @@ def test_the_look_ahead_keeps_the_redone_steps_few():
     assert len(rolled) <= steps / driver.CHUNK_STEPS[1] + 4 * len(traj.meta["located_events"])
 
 
+@pytest.mark.parametrize("device,profile,t_end,events", [
+    (STRAP, PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5, 5.0)), 8.0, 20),
+    (STICKY, STICK_SLIP, 12.0, 2),
+])
+def test_a_sample_from_data_is_the_samples_of_its_state(device, profile, t_end, events):
+    """The stepper reads each sub-step's event functions from `data` in floats
+    (`EventStepper.sample`); the chunk scan reads them from saved states as arrays
+    (`samples`). Both must decide alike, so at every state of a run through every kind of
+    event (the strap's slack, taut, joins, the housing's stop, a breakaway; the wheel's
+    stops) they are equal exactly: the same numbers in the same arithmetic."""
+    import mujoco
+
+    from flywheel_mj.driver import (Layout, configure, control_matrix, initial_state, run_fast,
+                                    step_inputs)
+    from flywheel_mj.events import EventStepper
+    from flywheel_mj.model import compile_model
+    sim = Simulation(input="held", t_end=t_end)
+    model = compile_model(device)
+    configure(model, sim)
+    lay = Layout.of(model)
+    actuator = lay.user_force if device.mode == "strap" else lay.user_torque
+    starts, stages = step_inputs(profile, sim)
+    controls = control_matrix(model, actuator, starts, stages, sim, layout=lay)
+    stepper = EventStepper(model, controls, actuator, dt=sim.dt, friction=device.friction,
+                           inertia=device.inertia, strap=device.mode == "strap", layout=lay)
+    states, _ = run_fast(model, sim, initial_state(model), controls, stepper)
+    assert len(stepper.log) >= events
+    data, full = mujoco.MjData(model), mujoco.mjtState.mjSTATE_FULLPHYSICS
+    for k in range(0, len(states) - 1, 7):
+        mujoco.mj_setState(model, data, states[k], full)
+        data.ctrl[:], data.userdata[:] = controls[k, :model.nu], controls[k, model.nu:]
+        mujoco.mj_forward(model, data)
+        arrays = stepper.samples(states[k], data.sensordata)
+        assert stepper.sample(data) == {key: float(v) for key, v in arrays.items()}, k
+
+
 def test_an_event_is_located_in_few_evaluations():
     """The root of each event function is found from MuJoCo's own sub-steps by a
     superlinear regula falsi (Anderson-Björck) that stops once the value past the root is

@@ -32,6 +32,29 @@ def test_structure_is_pinned():
     assert m.key("home").id == 0
 
 
+def test_nothing_collides_and_the_contact_pipeline_is_off():
+    """No geom of the device or its scene has a contact type or affinity, so the model turns
+    MuJoCo's collision pipeline off (``<flag contact="disable"/>``): a run with it on again
+    gives the same numbers bit for bit, through the strap's slack phases, joins and the
+    housing's stop, and the wheel's stops."""
+    from flywheel_mj.driver import simulate
+    from flywheel_mj.params import Simulation
+    from flywheel_mj.profiles import PulseTrain, SinePulse
+    for path in (scene_path(), device_path()):
+        m = mujoco.MjModel.from_xml_path(str(path))
+        assert m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT, path.name
+        assert not m.geom_contype.any() and not m.geom_conaffinity.any(), path.name
+    device = Device(mode="strap")
+    pulls, sim = PulseTrain(SinePulse(15.0, 2.0), (0.0, 2.5)), Simulation(t_end=4.5)
+    off = simulate(device, pulls, sim)
+    model = compile_model(device)
+    model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    on = simulate(device, pulls, sim, model=model)
+    assert len(off.meta["located_events"]) >= 10
+    for name in ("theta", "omega", "x", "v", "tension"):
+        assert np.array_equal(getattr(on, name), getattr(off, name)), name
+
+
 @pytest.mark.parametrize("path", [scene_path(), device_path()], ids=lambda p: p.name)
 def test_every_element_is_named(path):
     m = mujoco.MjModel.from_xml_path(str(path))
