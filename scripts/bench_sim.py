@@ -21,7 +21,8 @@
 (g) the strap workout's cost, side by side in one process, for each input mode: the strap
     `simulate` against the rigid one (goal <= 1.2x), events = locate against off on the
     strap (goal <= 1.2x), and the strap `simulate` with its ODE agreement against the
-    MuJoCo run alone (goal <= 2x).
+    MuJoCo run alone (goal <= 2x); and where the located run's time goes: its
+    `mujoco.rollout` chunks, their event scans and the event stepper's grid steps.
 
 Usage: python scripts/bench_sim.py [--repeat N] [--baseline REV] [--only a,b,c,d,e,f,g]
 """
@@ -185,6 +186,49 @@ def bench_strap_cost(repeat: int) -> None:
               f"(strap/rigid {alone / rigid:.2f}, goal <= 1.2); strap events off {off * 1e3:7.1f} ms "
               f"(locate/off {alone / off:.2f}, goal <= 1.2); its ODE agreement {ref * 1e3:7.1f} ms "
               f"(strap + agreement / strap {(alone + ref) / alone:.2f}, goal <= 2)")
+        parts = locate_parts(strap_dev, pulls, sim, strap_model, repeat)
+        print(f"    {'':<10}  where locate's time goes (its fastest run): mujoco.rollout "
+              f"{parts['rollout'] * 1e3:.1f} ms in {parts['rollout_n']} chunks, their event scans "
+              f"{parts['scan'] * 1e3:.1f} ms, the event stepper {parts['step'] * 1e3:.1f} ms for "
+              f"{parts['step_n']} grid steps ({parts['events']} events)")
+
+
+def locate_parts(device, profile, sim, model, repeat: int) -> dict:
+    """The seconds that a strap `simulate` with events located spends in `mujoco.rollout`,
+    in the chunks' event scans and in the event stepper, from its fastest of `repeat` runs
+    (each part timed by wrapping its function for the run, then restored)."""
+    from flywheel_mj import driver, events
+    parts: dict = {}
+    wrapped = [(driver, "_rollout_chunk", "rollout"), (events.EventStepper, "scan", "scan"),
+               (events.EventStepper, "step", "step")]
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in wrapped]
+
+    def timed(fn, key):
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                parts[key] = parts.get(key, 0.0) + time.perf_counter() - t0
+                parts[key + "_n"] = parts.get(key + "_n", 0) + 1
+        return wrapper
+
+    best: dict | None = None
+    try:
+        for owner, name, key in wrapped:
+            setattr(owner, name, timed(getattr(owner, name), key))
+        for _ in range(repeat):
+            parts.clear()
+            t0 = time.perf_counter()
+            traj = simulate(device, profile, sim, model=model)
+            total = time.perf_counter() - t0
+            if best is None or total < best["total"]:
+                best = dict(parts, total=total, events=len(traj.meta["located_events"]))
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    assert best is not None
+    return best
 
 
 def bench_reference(repeat: int) -> None:
