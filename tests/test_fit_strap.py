@@ -152,15 +152,20 @@ def test_fit_command_on_a_strap_trajectory_csv(tmp_path, capsys, commands):
     summary = json.loads((out / "summary.json").read_text())
     fit = summary["fit"]
     assert fit["mode"] == "strap" and fit["channels"] == ["tension", "x", "omega"]
-    # MuJoCo's RK4 steps over the yo-yo turnaround (a kink in p(θ), where ṡ jumps by 2rω)
-    # with a first-order local error: after it its tension differs from the ODE's by up to
-    # 0.36 N of 49 N (0.74%), which k and c absorb: measured -0.37% and +0.5% here (the
-    # sign depends on where the turnaround falls in the step). The intervals (from a
-    # residual that is that model error, not noise) do not describe it: so the values
-    # are held to 1.5%, twice the tension mismatch, not to their intervals.
+    # The data are MuJoCo's (RK4, the anchor's half turn, its events located: its tension
+    # within 9.8e-6 N of the ODE's, 1.0e-6 N RMS), the fit's model the ODE driven by the
+    # recorded force: what is left is the fit's own model error (on the ODE's noise-free
+    # trace of this pull it gives the same 3000.0024, 14.99961), a residual that is not
+    # noise (measured 4.2e-5 N RMS), so the intervals do not describe the estimates. A systematic tension error of that size moves each estimate by about it
+    # over that parameter's share of the tension (k·s 26 N, c·ṡ 1.9 N RMS over the taut
+    # samples: 1.6e-6 and 2.2e-5 relative), times the scaled Jacobian's condition (8.2) for
+    # their correlation: held to 1.5e-5 and 2e-4 (measured 6.7e-7 and 2.6e-5), the
+    # residual to 1e-4 N. The same run with `events = off` (its slack switches and the
+    # housing's stop stepped over) fits c 4.7e-4 off with a residual of 8.4e-4 N: it fails.
     est = fit["estimates"]
-    assert est["strap_stiffness"]["value"] == pytest.approx(3000.0, rel=0.015)
-    assert est["strap_damping"]["value"] == pytest.approx(15.0, rel=0.015)
+    assert est["strap_stiffness"]["value"] == pytest.approx(3000.0, rel=1.5e-5)
+    assert est["strap_damping"]["value"] == pytest.approx(15.0, rel=2e-4)
+    assert fit["residual_rms"]["tension"] <= 1e-4
     fitted = load_config(cfg)
     assert fitted.device.mode == "strap"
     assert fitted.device.strap_stiffness == pytest.approx(est["strap_stiffness"]["value"], rel=1e-9)

@@ -37,22 +37,18 @@ STEP_TOL = 0.02 standard errors (the first pass, which only sets the weights, at
 WEIGHTS_STEP_TOL = 0.2); the Gauss-Newton step left at the end is reported
 (`gauss_newton_step_in_stderr`). Cost: one `solve_strap` per residual evaluation and
 p more per Jacobian: about 1 s per solve for 8001 samples; a full 8 s strap workout at
-1 kHz (three channels, k and c) takes ~45 s. A direction the data do not fix (ω only, a
+1 kHz (three channels, k and c) took 51 s on 2 cores. A direction the data do not fix (ω only, a
 stiff strap) costs the most: the search creeps along its valley until max_nfev.
 
-MuJoCo data. `simulate` (RK4, dt = 1 ms) steps over the yo-yo turnaround, where p(θ)
-has a kink and ṡ jumps by 2rω, with a first-order local error; elsewhere it matches
-this ODE to ~1e-5 N. After the first turnaround its tension differs by up to 0.36 N
-of 49 N, its ω by 5e-3 rad/s; the later turnarounds are shifted by the accumulated
-drift (the third of the default 8 s strap workout by ~4 ms, tension residuals up to
-27 N at the jump). Fitted to noise-free MuJoCo data (k = 3000 N/m, c = 15 N s/m) the
-estimate absorbs that error: k = 3255 ± 11, c = 15.012 ± 0.036 over the full 8 s
-(closed-form first guess 2999.8, 15.02: the few samples at the shifted third
-turnaround dominate the squares); over the first pull alone (2.4 s, one turnaround)
-k = 2988.9, c = 15.075 at dt = 1 ms, 3009.6, 14.934 at 0.5 ms, 2999.4, 15.004 at
-0.25 ms (the same fit on the ODE's own trace of that pull: 3000.01, 15.0001). It is
-the simulator's discretisation error, not the fit's; the intervals, computed as if the
-residual were noise, do not describe it. Simulate with a smaller dt to fit MuJoCo data.
+MuJoCo data. `simulate` (RK4, dt = 1 ms, the anchor's half turn, its events located)
+matches this ODE's tension to ~1e-5 N (9.8e-6 N at most over the first pull). Fitted to
+its noise-free trace (k = 3000 N/m, c = 15 N s/m) the estimate is k = 3000.004, c =
+14.99969 over the full 8 s strap workout; over the first pull alone (2.4 s) k = 3000.002,
+c = 14.99961 at dt = 1 ms, 3000.001, 14.9999 at 0.5 ms, 3000.000, 14.99998 at 0.25 ms;
+the same fit on the ODE's own trace of that pull gives 3000.0024, 14.99961: what is left
+at 1 ms is this fit's model error (it shrinks as the samples get denser), not the
+simulator's. The intervals, computed as if the
+residual were noise, do not describe it.
 
 First guess. With T, x and θ (or ω, integrated from θ = 0), in closed form: T = k s + c ṡ
 over the taut samples, s = x − p(θ), ṡ by central differences, is linear in (k, c).
