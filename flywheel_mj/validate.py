@@ -365,7 +365,7 @@ class Row:
     bound: float = float("nan")  #: rad/s, the derived error bound of yo-yo and stiff rows
     balance_laws: float = 0.0       #: J, |W − ΔK − D| with D law by law (`independent_balance`)
     balance_laws_bound: float = 1.0  #: J, its derived bound
-    stop_depth: float = 0.0   #: max(−x) over twice the stop's give at the largest push (strap)
+    stop_depth: float = 0.0   #: max(−x) over twice the stop's static give at the largest push (strap)
     checks: list[Check] = field(default_factory=list)
 
     @property
@@ -501,16 +501,20 @@ def _strap_checks(scn: Scenario, row: "Row", rk4: bool) -> list[Check]:
                 out.append(Check("observed order", row.order, 3.7, 4.3,
                                  "through four or more turnarounds of the anchor: RK4's own order"))
     elif scn.kind == "stop" and located:
-        if rk4 and row.order is not None:
-            out.append(Check("observed order", row.order, 3.7, 4.3,
-                             "with every contact, snap and stop located, RK4's own fourth order "
-                             "(the size of the error is reported against `ringing_bound`: "
-                             "measured 1.1-1.3 × twice that estimate, which counts the kinks' jumps "
-                             "but not the slope jumps of the snaps after the stop's bounce)"))
+        if rk4:
+            if row.order is not None:
+                out.append(Check("observed order", row.order, 3.7, 4.3,
+                                 "with every contact, snap and stop located, RK4's own fourth order"))
+            out.append(Check("max |Δω| / (3 × ringing estimate)", row.max_abs_omega / (3 * row.bound),
+                             0.0, 1.0,
+                             "what is left is RK4's error on the strap's ringing after each snap "
+                             "taut and each contact with the housing (`ringing_bound`, which does "
+                             "not count the slope jumps of the snaps after the stop's bounce: "
+                             "measured 2.4 × the estimate with either input)"))
         out.append(Check("handle past the housing / the stop's give", row.stop_depth, 0.0, 1.0,
-                         "MuJoCo's soft limit lets the handle into the housing only by its give, "
-                         "f/(m·k_s) at the largest push f of the reference (twice that allowed: "
-                         "the push and the depth need not peak together)"))
+                         "MuJoCo's soft limit lets the handle into the housing by its give, "
+                         "(1 − d)·τ²·f/m at the largest push f of the reference, and the "
+                         "arrival's overshoot (twice that allowed: measured 0.80 of it)"))
     elif scn.kind == "yo-yo" and located:
         if rk4:
             out.append(Check("max |Δω| / (2 × ringing estimate)", row.max_abs_omega / (2 * row.bound),
@@ -590,7 +594,10 @@ def run_row(scn: Scenario, integrator: str, input_mode: str, *, with_order: bool
         from .reference.strap import STOP_IMPEDANCE, STOP_TIMECONST
         ref = agree.reference
         row.bound = ringing_bound(scn.device, ref, DT)
-        give = float(np.max(ref.stop_force)) * STOP_IMPEDANCE * STOP_TIMECONST**2 / scn.device.handle_mass
+        # the limit's static give under a push f: (1 − d)·τ²·f/m (its force d·m·(a_ref − a_unc)
+        # with a_ref = −x/τ² holds a = (1 − d)·a_unc + d·a_ref at 0)
+        give = (float(np.max(ref.stop_force)) * (1.0 - STOP_IMPEDANCE) * STOP_TIMECONST**2
+                / scn.device.handle_mass)
         row.stop_depth = float(max(0.0, -np.min(cast(StrapTrajectory, traj).x))) / (2.0 * give)
     elif scn.kind == "stiff":
         pulse = cast(PulseTrain, scn.profile).pulse   # the stiff scenario: open-loop pulses

@@ -186,7 +186,9 @@ def test_constant_torque_follows_the_closed_form():
     b, inertia = device.damping, device.inertia
     w_inf = (tau - device.friction) / b
     expected = w_inf + (omega0 - w_inf) * np.exp(-b * np.array(times) / inertia)
-    np.testing.assert_allclose(omegas, expected, rtol=1e-6)
+    # RK4 (h = 1 ms) on an exponential of rate b/I: (b·h/I)⁵/120 per step, nothing; what is
+    # left is the round-off of 2000 steps, at most 2000·ε = 4.4e-13 relative (measured 4.8e-14)
+    np.testing.assert_allclose(omegas, expected, rtol=1e-11)
 
 
 def test_target_power_rewards_rep_ends_and_accounts_the_work():

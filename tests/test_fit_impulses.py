@@ -172,8 +172,8 @@ def test_the_command_fits_an_interval_file_and_replays_it(tmp_path, capsys, comm
     df = s["fit"]["drag_factor"]
     assert df["low"] <= 150.0 <= df["high"]
     # MuJoCo (RK4, dt = 1 ms) replays the fitted spin-down: its angle leaves the closed form
-    # by RK4's global error, far below a magnet's angle
-    assert s["replay"]["max_mujoco_minus_ode_rad"] < 1e-3
+    # by RK4's global error (measured 2.1e-6 rad), far below a magnet's angle (π/2 here)
+    assert s["replay"]["max_mujoco_minus_ode_rad"] < 1e-5
 
 
 def _pattern_stream():

@@ -43,9 +43,11 @@ def test_the_concentric_phase_ends_at_the_turnaround(squat):
     assert far == SQUAT.strap_length + SQUAT.pulley_radius
     for a, b, _ in squat.meta["rep_spans"]:
         paid = squat.paid_out[a:b + 1]
-        # p′ = 0 at the farthest point: the sampled peak lies within ½·r0·(ω·h)² of it, far
-        # below one step's payout at the rep's peak speed
-        assert abs(np.max(paid) - far) <= h * np.max(np.abs(squat.v[a:b + 1]))
+        # p′ = 0 at the farthest point, p = far − ½·r0·u² about it: the nearest sample lies
+        # within half a step's turn ω·h/2 of it, so within ⅛·r0·(ω·h)²; held to ½·r0·(ω·h)²
+        # (measured 1.9e-5 m against 1.1e-4)
+        w = np.max(np.abs(squat.omega[a:b + 1]))
+        assert abs(np.max(paid) - far) <= 0.5 * SQUAT.pulley_radius * (w * h) ** 2
         x_max = np.max(squat.x[a:b + 1])  # x = p(θ) + s with p ≤ L + r0: within the stretch
         assert far - 1e-3 * far <= x_max <= far + np.max(squat.stretch[a:b + 1]) + 1e-12
         turn = a + int(np.argmax(paid))

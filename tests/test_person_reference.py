@@ -57,11 +57,13 @@ def runs():
 def test_the_reference_runs_the_same_reps_as_mujoco(runs):
     """The same phase in every step (the person decides at the step starts, from states
     that differ by the integrators' errors only), and the reference's own energy account
-    closes to its tolerance. How closely the runs agree, and at which order as dt halves,
-    is `validate`'s row "person, squat"."""
+    closes: its energies are integrated with the state, so it closes to round-off (measured
+    3.4e-15 of the work; held to 1e-9, as the strap reference's own energy checks). How
+    closely the runs agree, and at which order as dt halves, is `validate`'s row "person,
+    squat"."""
     sol, phase, reps, traj = runs
     assert np.array_equal(phase, traj.meta["phase"]) and reps[-1] == 2
-    assert abs(sol.energy_residual[-1]) <= 1e-6 * sol.work[-1]
+    assert abs(sol.energy_residual[-1]) <= 1e-9 * sol.work[-1]
 
 
 def test_the_lock_keeps_the_grid_steps_decision():

@@ -95,9 +95,13 @@ def test_recorded_tension_is_what_rk4_applied_to_the_handle():
     assert clear.sum() > 0.5 * len(clear) and np.all(traj.stop_step[clear] == 0.0)
     assert np.all(traj.stop_step >= 0.0) and traj.stop_step.max() > 10.0 * np.max(traj.force_step)
     assert traj.theta.max() > STRAP.turnaround_angle and np.any(traj.tension_step == 0.0)
-    # the wheel: I·Δω/h = τ̄ (lossless axle), τ̄ the recorded strap torque
+    # the wheel: I·Δω/h = τ̄ (lossless axle), τ̄ the recorded strap torque, to the round-off
+    # of the two speeds (16 ulp each) and of the stage sums, whose floor is the run's scale
+    # (measured: at most 3.7e-15 = 17 ulp of max|τ̄|, 6e-16 N m on the first step, where τ̄ is
+    # 1e-3 N m; held to 64 ulp of max|τ̄|)
     lhs = STRAP.inertia * np.diff(traj.omega) / sim.dt
-    np.testing.assert_allclose(lhs, traj.tau_step, rtol=0, atol=1e-9 * np.max(np.abs(traj.tau_step)))
+    bound = 16 * EPS * STRAP.inertia * (np.abs(traj.omega[1:]) + np.abs(traj.omega[:-1])) / sim.dt
+    assert np.all(np.abs(lhs - traj.tau_step) <= bound + 64 * EPS * np.max(np.abs(traj.tau_step)))
 
 
 def test_rk4_stages_see_the_input_at_their_own_times():

@@ -216,17 +216,28 @@ def test_handle_stays_out_of_the_housing_but_for_the_limits_softness(case):
 
 
 def test_the_strap_wound_full_stops_the_wheel_through_the_stop():
-    """A wheel still turning at the full wind (θ → 0 from above): the handle is in the stop,
-    the strap stretches past p = 0 (p < 0 with slope R_w) and its tension stops the wheel:
-    θ never goes below −(a few mm)/R_w, and the stop's recorded force is what holds the
-    handle (m·Δv/h = F̄ − T̄ + S̄ to round-off: tests/test_plugin.py)."""
+    """A wheel still turning as the strap rewinds fully on the other side of the drum (θ
+    rises through the span 2θ_end + π, where p = 0 again): the handle is in the stop, the
+    strap stretches past p = 0 (p < 0 with slope R_w) and its tension stops the wheel and
+    turns it back, and the stop's recorded force is what holds the handle (m·Δv/h = F̄ − T̄
+    + S̄ to round-off: tests/test_plugin.py). How far the wheel overshoots: the kinetic
+    energy at the full wind, ½·I·ω² + ½·m·v², at most all stored in the strap, ½·k·s², and
+    the handle's give in the stop on top: R_w·(θ − span) = s − x ≤ √((I·ω² + m·v²)/k) + |x|
+    (the damper and the axle's losses only take from it; measured 16.3 mm against 18.0)."""
+    from flywheel_mj.reference.pulley import PulleyGeometry
     device = Device(mode="strap", friction=0.0)
+    g = PulleyGeometry.from_device(device)
     traj = simulate(device, PulseTrain(SinePulse(15.0, 2.0), (0.0,)), Simulation(t_end=4.0))
     assert traj.paid_out.min() < 0.0 and traj.stop_step.max() > 0.0
-    assert traj.theta.min() * device.pulley_radius > -0.02
-    # after the stop the wheel turns forward again (the stretched strap springs it back)
-    k = int(np.argmin(traj.theta))
-    assert traj.omega[k - 1] < 0.0 <= traj.omega[k + 1]
+    full = int(np.argmax(traj.theta >= g.span))          # the first sample past the full wind
+    assert full > 0 and traj.omega[full] > 0.0
+    near = slice(full - 1, full + 1)                     # the samples either side of it
+    energy = np.max(device.inertia * traj.omega[near] ** 2 + device.handle_mass * traj.v[near] ** 2)
+    k = int(np.argmax(traj.theta))                        # where the wheel turns back
+    overshoot = (traj.theta[k] - g.span) * g.wound_radius
+    bound = np.sqrt(energy / device.strap_stiffness) + abs(traj.x.min())
+    assert 0.0 < overshoot <= bound, (overshoot, bound)
+    assert traj.omega[k - 1] > 0.0 >= traj.omega[k + 1]   # the stretched strap springs it back
 
 
 # -- the config outside the physics state ----------------------------------------------------

@@ -168,7 +168,7 @@ def test_the_wheel_is_stopped_through_the_fully_wound_strap():
     power = -s2.stop_force[1:] * s2.v[1:]
     assert s2.stop_force[-1] < 1e-9 * s2.stop_force.max() and s2.stop_force[1] > 0.0
     w_stop = float(np.sum(np.diff(fine) * 0.5 * (power[1:] + power[:-1])))
-    assert sol.work_stop[-1] == pytest.approx(w_stop, rel=1e-4)
+    assert sol.work_stop[-1] == pytest.approx(w_stop, rel=1e-5)    # measured 6.9e-7
     e0 = 0.5 * dev.inertia * 20.0**2
     assert np.max(np.abs(sol.energy_residual)) < 1e-9 * e0
 

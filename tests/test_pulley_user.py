@@ -61,10 +61,12 @@ def test_effective_mass_in_a_run_is_m_plus_i_over_the_exit_radius_squared(pull):
     payout = pull.v - pull.stretch_rate
     measured = d.handle_mass + d.inertia * omega[wound] ** 2 / payout[wound] ** 2
     expected = strap.effective_mass(theta[wound], d)
-    assert np.max(np.abs(measured / expected - 1.0)) < 1e-9
+    # the same law on the run's own samples (the plugin's p′ against the package's R):
+    # round-off, measured 4.4e-16 and 0; 1e-13 is some 500 ulp
+    assert np.max(np.abs(measured / expected - 1.0)) < 1e-13
     # the handle speed R(θ)·ω of the taut strap: the strap's payout rate
     assert np.max(np.abs(strap.payout_rate(theta[wound], omega[wound], d) - payout[wound])) \
-        < 1e-9 * np.max(np.abs(pull.v))
+        < 1e-13 * np.max(np.abs(pull.v))
 
 
 def test_the_pull_s_effective_mass_changes_by_the_radius_ratio_squared(pull):

@@ -50,8 +50,12 @@ def test_energy_balance_closes(model):
     # housing's stop (each rep's rewinding wheel pulls the handle into it)
     stop = traj.stop_step if len(traj.stop_step) else np.zeros(len(traj.force_step))
     assert stop.max() > 0.0
-    np.testing.assert_allclose(STRAP.handle_mass * np.diff(traj.v),
-                               traj.dt * (traj.force_step - traj.tension_step + stop), rtol=0, atol=1e-13)
+    # to the round-off of the two speeds and of the records (measured 7.4e-17 N s)
+    eps = np.finfo(float).eps
+    bound = 16 * eps * STRAP.handle_mass * (np.abs(traj.v[1:]) + np.abs(traj.v[:-1])) + 16 * eps * traj.dt * (
+        np.abs(traj.force_step) + np.abs(traj.tension_step) + stop)
+    lhs = STRAP.handle_mass * np.diff(traj.v)
+    assert np.all(np.abs(lhs - traj.dt * (traj.force_step - traj.tension_step + stop)) <= bound)
     # Friction never feeds the wheel, except within a step where ω changes sign: there the
     # step's mean friction torque times its mean ω may come out slightly negative, by at
     # most τ_c·h·|Δω| (one step's friction impulse over the crossing).

@@ -115,10 +115,15 @@ def test_anchor_rows(report):
 
 def test_stop_row(report):
     """The seed strap workout on the anchor: the wheel is stopped through the wound strap,
-    the handle held by the stop within its give; RK4 fourth order with the contacts located."""
+    the handle held by the stop within twice its static give (1 − d)·τ²·f/m (measured 0.80
+    of that; the give once read d·τ²·f/m, 99 times larger, and the depth was 0.008 of it);
+    RK4 fourth order with the contacts located, its error within 3 × `ringing_bound`
+    (measured 2.4 ×)."""
     for row in rows(report, "strap, stop", "rk4"):
-        assert row.order == pytest.approx(4.0, abs=0.3) and 0.0 < row.stop_depth <= 1.0
-        assert row.bound > 0.0
+        assert row.order == pytest.approx(4.0, abs=0.3) and 0.3 < row.stop_depth <= 1.0
+        assert row.bound > 0.0 and row.max_abs_omega <= 3 * row.bound
+        assert {"max |Δω| / (3 × ringing estimate)", "handle past the housing / the stop's give"} <= {
+            c.name for c in row.checks}
 
 
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
