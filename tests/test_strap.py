@@ -124,7 +124,10 @@ def test_the_yo_yo_reverses_the_handle_at_full_strap_length():
     theta_end = kink.turnaround_angle
     k = int(np.argmax(traj.theta > theta_end))
     assert k > 0, "the strap never reached its end"
-    assert traj.x[k - 1] == pytest.approx(STRAP.strap_length, abs=0.02)  # stretch ~ T/k
+    # x = p(θ) + s: p within one step's payout r·ω·h below L at the sample before θ_end, s
+    # that sample's stretch (measured 4.6e-4 m off L, against 7.1e-4 + 8.8e-4)
+    step = kink.pulley_radius * np.max(np.abs(traj.omega)) * 1e-3
+    assert abs(traj.x[k - 1] - STRAP.strap_length) <= abs(traj.stretch[k - 1]) + step
     assert np.all(traj.v[k - 50:k] > 0)                     # pulled out ...
     assert np.any(traj.v[k:k + 200] < 0)                    # ... then yanked back
     assert np.all(traj.omega[k - 5:k + 50] > 0)             # the wheel keeps turning
