@@ -40,14 +40,16 @@ def test_a_wrong_coulomb_torque_breaks_it(seed_runs, integrator):
 
 
 def test_the_measured_coulomb_torque_is_the_law_while_slipping(seed_runs):
-    """MuJoCo's frictionloss with noslip: exactly −τ_c·sign ω on a slipping wheel (within the
-    solver's tolerance, 1e-8 of τ_c), and within ±τ_c while stuck."""
+    """MuJoCo's frictionloss with noslip: −τ_c·sign ω on a slipping wheel (the constraint's
+    force clamped at its bound: τ_c itself, measured exactly; held to 4 ulp), and within ±τ_c
+    while stuck."""
     traj = seed_runs["rk4"]
     tau_c = traj.device.friction
     slipping = np.abs(traj.omega) > 1e-3
+    ulp4 = 4 * np.finfo(float).eps * tau_c
     np.testing.assert_allclose(traj.tau_constraint[slipping], -tau_c * np.sign(traj.omega[slipping]),
-                               rtol=0, atol=1e-8 * tau_c)
-    assert np.all(np.abs(traj.tau_constraint) <= tau_c * (1 + 1e-8))
+                               rtol=0, atol=ulp4)
+    assert np.all(np.abs(traj.tau_constraint) <= tau_c + ulp4)
     assert not np.all(slipping)  # the breakaway at t ≈ 7 ms: a stuck start
 
 

@@ -51,7 +51,8 @@ def test_rk4_stages_see_the_torque_at_their_own_times():
     for dt in (0.1, 0.05):
         traj = simulate(dev, pulse, Simulation(dt=dt, t_end=2.0, integrator="rk4"))
         errors.append(np.max(np.abs(traj.omega - exact(traj.t))))
-    assert np.log2(errors[0] / errors[1]) == pytest.approx(4.0, abs=0.3)
+    # a smooth pulse, no event: RK4 in its asymptotic range already (measured 4.0013)
+    assert np.log2(errors[0] / errors[1]) == pytest.approx(4.0, abs=0.05)
     held = simulate(dev, pulse, Simulation(dt=0.05, t_end=2.0, integrator="rk4", input="held"))
     assert np.max(np.abs(held.omega - exact(held.t))) > 100 * errors[1]
 
@@ -84,7 +85,8 @@ def test_lossless_work_equals_kinetic_energy(integrator, input_mode):
     dev = Device(damping=0.0, friction=0.0)
     traj = simulate(dev, seed_workout(), Simulation(integrator=integrator, input=input_mode))
     scale = np.sum(np.abs(traj.tau_step * traj.omega_mid)) * traj.dt
-    assert abs(traj.work[-1] - traj.K[-1]) <= 1e-9 * scale
+    # the round-off of summing the run's n steps, at most 8·n·ε of the scale (measured 2.4e-15)
+    assert abs(traj.work[-1] - traj.K[-1]) <= 8 * traj.t.size * np.finfo(float).eps * scale
     # The exact lossless answer: each pulse adds 2τ0T/(πI) to ω. RK4 with the input at its
     # stage times gets it to round-off; a held (or once-per-step) input is a left Riemann sum
     # of ∫τ dt, off by (h²/12)·(τ'(T) − τ'(0)) = −(h²/12)·π·τ0/T per sine pulse (the h/2
@@ -100,7 +102,8 @@ def test_lossless_zero_torque_keeps_omega_exactly(integrator):
     traj = simulate(Device(damping=0.0, friction=0.0), zero_profile(),
                     Simulation(integrator=integrator, t_end=2.0, omega0=5.0))
     assert np.all(traj.omega == 5.0)
-    np.testing.assert_allclose(traj.theta, 5.0 * traj.t, rtol=1e-12, atol=1e-12)
+    # θ summed over 2000 steps: at most n·ε relative (4.4e-13; measured 1.9e-14)
+    np.testing.assert_allclose(traj.theta, 5.0 * traj.t, rtol=traj.t.size * np.finfo(float).eps, atol=0)
 
 
 @pytest.mark.parametrize("integrator", ["euler", "rk4"])
@@ -111,9 +114,11 @@ def test_friction_follows_the_coulomb_and_viscous_law_while_slipping(integrator)
     w = traj.omega_mid
     slipping = np.abs(w) > 1e-3
     expected = -dev.damping * w - dev.friction * np.sign(w)
-    # Euler treats damping implicitly (−bω_{k+1}); RK4's stages average it: both differ
-    # from −bω̄ by O(b·|Δω|) ≲ 0.03 · 0.01 rad/s per step.
-    np.testing.assert_allclose(traj.tau_friction_step[slipping], expected[slipping], atol=5e-4)
+    # Euler treats damping implicitly (−bω_{k+1}): it differs from −bω̄ by O(b·|Δω|) ≲ 0.03 ·
+    # 0.01 rad/s per step (measured 1.3e-4 N m). RK4's stages average it: by the O(h²) gap
+    # b·h²·|ω''|/12 ≲ 5e-8 N m with |ω''| ≤ 20 rad/s³ (measured 4.0e-8), held to 2e-7.
+    atol = 5e-4 if integrator == "euler" else 2e-7
+    np.testing.assert_allclose(traj.tau_friction_step[slipping], expected[slipping], atol=atol)
     assert np.all(np.diff(traj.dissipated) >= -1e-12)
     assert traj.balance_residual() <= traj.balance_bound()
 
@@ -121,8 +126,10 @@ def test_friction_follows_the_coulomb_and_viscous_law_while_slipping(integrator)
 def test_the_wheel_does_not_move_under_a_torque_below_friction():
     dev = Device(friction=0.1)
     traj = simulate(dev, PulseTrain(ConstantPulse(0.05, 2.0), (0.0,)), Simulation(t_end=2.0))
-    # MuJoCo's frictionloss is a soft constraint: it creeps, slowly (notes: ~6e-5 rad/s).
-    assert np.max(np.abs(traj.omega)) < 1e-3
+    # MuJoCo's frictionloss is a soft constraint, but its no-slip pass holds a stuck wheel
+    # still to ~1e-19 rad/s (measured 1.85e-20): below the stuck speed the stepper uses
+    from flywheel_mj.events import STUCK_SPEED
+    assert np.max(np.abs(traj.omega)) < STUCK_SPEED
 
 
 def test_divergence_is_reported_not_hidden(tmp_path, monkeypatch):
@@ -162,12 +169,13 @@ def test_the_csv_torques_add_up_and_each_is_its_law():
         gap = np.abs(parts - cols["tau_net"])[:-1]
         assert np.all(gap <= np.abs(np.diff(cols["tau_coulomb"])) + 1e-6)
         w = cols["omega"]
-        if dev.friction == 0.0:
-            assert np.max(np.abs(cols["tau_coulomb"])) < 1e-6
-        else:
+        if dev.friction == 0.0:   # no friction constraint at all: nothing to measure
+            assert np.all(cols["tau_coulomb"] == 0.0)
+        else:   # the constraint's force is clamped at ±τ_c while slipping: τ_c itself
             slipping = np.abs(w[:-1]) > 1e-2
             np.testing.assert_allclose(cols["tau_coulomb"][:-1][slipping],
-                                       -dev.friction * np.sign(w[:-1][slipping]), atol=1e-6)
+                                       -dev.friction * np.sign(w[:-1][slipping]), rtol=0,
+                                       atol=4 * np.finfo(float).eps * dev.friction)
 
 
 @pytest.mark.parametrize("mode", ["rigid", "strap"])

@@ -3,7 +3,10 @@ rule in one call, each user equal to the same user stepped alone, and each again
 scalar closed forms of `closed_form.stop_time` and the constant-torque solution.
 
 Tolerances: the closed forms are evaluated along other paths (log1p against the φ-forms),
-so they agree to a few ulp of the largest term: relative 1e-13.
+so they agree to a few ulp: relative 1e-14, with no absolute floor (pytest's approx adds
+1e-12 unless told otherwise, which would be 3e-8 of the smallest Δθ here). The test's own
+forms avoid the cancellation of w_∞·t against (w − w_∞)(1 − e^{−ct})/c, which lost up to
+2e-11 relative.
 """
 
 import math
@@ -21,12 +24,22 @@ W0 = np.array([0.0, 0.0, 5.0, 0.02, 0.02, -0.02, -5.0])
 TAU = np.array([0.1, 1.0, 0.0, 0.0, -1.0, 1.0, 0.2])
 
 
+def _phi2(x):
+    """(x − 1 + e^{−x})/x², by its series Σ (−x)^n/(n + 2)! where x is small (no
+    cancellation), directly elsewhere."""
+    if abs(x) > 0.5:
+        return (x - 1.0 + math.exp(-x)) / (x * x)
+    return sum((-x) ** n / math.factorial(n + 2) for n in range(25))
+
+
 def _linear(t, w, tau, s):
-    """(Δθ, ω) of I ω' = τ − bω − τ_c s from w after t, from the exponential directly."""
+    """(Δθ, ω) of I ω' = τ − bω − τ_c s from w after t, from the exponential directly:
+    ω = w·e^{−ct} + a·t·φ1(ct), Δθ = w·t·φ1(ct) + a·t²·φ2(ct), a = (τ − τ_c s)/I, c = b/I,
+    φ1(x) = (1 − e^{−x})/x."""
     c, a = B / I, (tau - TC * s) / I
-    w_inf = a / c
-    e = math.exp(-c * t)
-    return w_inf * t + (w - w_inf) * (1 - e) / c, w_inf + (w - w_inf) * e
+    x = c * t
+    phi1 = -math.expm1(-x) / x
+    return w * t * phi1 + a * t * t * _phi2(x), w * math.exp(-x) + a * t * phi1
 
 
 @pytest.mark.parametrize("drag", [0.0, 1e-3])
@@ -48,8 +61,8 @@ def test_every_branch_meets_the_closed_forms():
     # at rest, slips along τ for the whole step; slipping through the step without a stop
     for j, s in ((1, 1.0), (2, 1.0), (6, -1.0)):
         dth, w = _linear(H, W0[j], TAU[j], s)
-        assert st.omega[j] == pytest.approx(w, rel=1e-13)
-        assert st.dtheta[j] == pytest.approx(dth, rel=1e-13)
+        assert st.omega[j] == pytest.approx(w, rel=1e-14, abs=0.0)
+        assert st.dtheta[j] == pytest.approx(dth, rel=1e-14, abs=0.0)
         assert st.first[j] == st.last[j] == s
     # stops inside at t* (the scalar `stop_time`), then sticks or slips back for h − t*
     for j, sticks in ((3, True), (4, False), (5, False)):
@@ -62,6 +75,6 @@ def test_every_branch_meets_the_closed_forms():
             back = math.copysign(1.0, TAU[j])
             more, w = _linear(H - t_stop, 0.0, TAU[j], back)
             dth += more
-        assert st.omega[j] == pytest.approx(w, rel=1e-13, abs=1e-300)
-        assert st.dtheta[j] == pytest.approx(dth, rel=1e-12)
+        assert st.omega[j] == pytest.approx(w, rel=1e-14, abs=0.0)
+        assert st.dtheta[j] == pytest.approx(dth, rel=1e-14, abs=0.0)
         assert st.first[j] == s and st.last[j] == (0.0 if sticks else -s)

@@ -75,8 +75,10 @@ def test_fast_path_steps_each_user_as_the_one_user_reference():
 
 @pytest.mark.parametrize("integrator", ["rk4", "euler"])
 def test_fast_path_agrees_with_mujoco_within_the_derived_tolerance(integrator):
-    """ω at every sample within `disagreement_tolerance` (reversals: 2τ_c·h/I each; Euler's
-    first-order error). Without a reversal RK4 agrees to 1e-10: the tolerance is not slack."""
+    """ω at every sample within `disagreement_tolerance`: with the events located, the
+    round-off of the run's steps (4·n·ε·ω_peak; measured with RK4 1.5e-13 to 3e-12 rad/s
+    through the users' reversals) and Euler's first-order error; with the fixed step, the
+    reversals' 2τ_c·h/I each as well, which the fixed step needs."""
     dev, sim = Device(), Simulation(integrator=integrator, input="held")
     profiles = [build_profile(u) for u in USERS]
     batch, omega, rows = _fast(profiles, dev, sim)
@@ -87,8 +89,12 @@ def test_fast_path_agrees_with_mujoco_within_the_derived_tolerance(integrator):
         tol = disagreement_tolerance(dev, sim, tau_max=tau_max[j], omega_peak=np.abs(omega[:, j]).max(),
                                      reversals=reversals(omega[:, j]))
         assert diff <= tol, (j, diff, tol)
-        if integrator == "rk4" and j == 0:
-            assert diff < 1e-10
+        if integrator == "rk4" and reversals(omega[:, j]) > 0:   # the fixed step needs its terms
+            off = simulate(dev, p, sim.replace(events="off"))
+            fixed = disagreement_tolerance(dev, sim.replace(events="off"), tau_max=tau_max[j],
+                                           omega_peak=np.abs(omega[:, j]).max(),
+                                           reversals=reversals(omega[:, j]))
+            assert tol < np.abs(omega[:, j] - off.omega).max() <= fixed, j
         ref = metric_row(session_metrics(traj), 3)
         np.testing.assert_allclose(rows[j], ref, rtol=20 * tol / np.abs(omega[:, j]).max(), atol=1e-9)
 

@@ -168,17 +168,24 @@ def user_profile(workout: dict, spec: PopulationSpec, index: int):
 def disagreement_tolerance(device, sim, *, tau_max: float, omega_peak: float, reversals: int) -> float:
     """Largest |ω_fast − ω_MuJoCo| (rad/s) the derivation allows for one user (held input).
 
-    - Each reversal through ω = 0 inside a step: MuJoCo's friction keeps opposing the old
-      direction for the whole step where the exact solution flips it at the stop time t*,
-      a difference ≤ 2τ_c·h/I, carried on (and damped) afterwards; one more for a start.
+    - With the fixed step (``events = "off"``), each reversal through ω = 0 inside a step:
+      MuJoCo's friction keeps opposing the old direction for the whole step where the
+      exact solution flips it at the stop time t*, a difference ≤ 2τ_c·h/I, carried on (and
+      damped) afterwards; one more for a start; and 1e-9·ω_peak for the friction
+      constraint's softness near ω = 0. With the events located (the default) MuJoCo stops
+      the wheel at t* as the exact step does, and slips with the full τ_c elsewhere: none
+      of these, only the round-off of the run's n steps, 4·n·ε·ω_peak (measured with RK4:
+      1.5e-13 to 3e-12 rad/s on the seed users, where the fixed-step terms allowed 2e-4).
     - One-stage integrators (euler, implicitfast, discrete) replace e^{−z} and φ1(−z),
       z = bh/I, by 1/(1 + z): per step ≈ ω·z²/2 + h·|a|·z/2, summed over the run:
       (z/2)·(b·t_end/I·ω_peak + t_end·(τ_max + τ_c)/I). RK4's error on this linear step,
       z⁵/120, is negligible.
-    - 1e-9·ω_peak for the friction constraint's softness and round-off.
     """
     I, b, tc, h = device.inertia, device.damping, device.friction, sim.dt
-    tol = (1 + reversals) * 2.0 * tc * h / I + 1e-9 * max(omega_peak, 1.0)
+    if sim.events == "locate":
+        tol = 4.0 * sim.n_steps * float(np.finfo(float).eps) * max(omega_peak, 1.0)
+    else:
+        tol = (1 + reversals) * 2.0 * tc * h / I + 1e-9 * max(omega_peak, 1.0)
     if sim.integrator != "rk4":
         z = b * h / I
         tol += 0.5 * z * (b * sim.t_end / I * omega_peak + sim.t_end * (tau_max + tc) / I)
