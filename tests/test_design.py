@@ -108,7 +108,9 @@ def test_designed_model_simulates_like_the_designed_device():
 ])
 def test_design_solved_for_a_target_inertia_hits_it(shape, solve, params):
     wheel = solve_for_target(shape, 0.18, solve, **params)
-    assert wheel.inertia == pytest.approx(0.18, rel=1e-9)
+    # the root to rtol 1e-13 in the solved-for length, I ∝ its square at most: 2e-13 and
+    # round-off (measured 2e-16)
+    assert wheel.inertia == pytest.approx(0.18, rel=1e-12)
     model = mjcf.compile_wheel(mjcf.wheel_spec(wheel))
     assert mjcf.axle_inertia(model) == pytest.approx(0.18, rel=1e-6)
 
@@ -156,7 +158,7 @@ def test_design_command_target_inertia(tmp_path, commands):
                      "--out", str(out)]) == 0
     info = json.loads((out / "design.json").read_text())
     assert info["target"]["solved_for"] == "radius"
-    assert load_config(out / "config.toml").device.inertia == pytest.approx(0.18, rel=1e-9)
+    assert load_config(out / "config.toml").device.inertia == pytest.approx(0.18, rel=1e-12)
 
 
 def _open_mesh(tmp_path):

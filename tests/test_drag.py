@@ -65,11 +65,13 @@ def test_slip_solves_the_riccati_equation(c, beta):
     Y, y = slip(t, y0, c, beta, alpha)
     ref = _dop853(lambda _, s: [s[1], c - beta * s[1] - alpha * s[1] ** 2], t, [0.0, y0])
     scale = max(y0, np.max(np.abs(ref.y[1])))
-    np.testing.assert_allclose(y, ref.y[1], rtol=0, atol=1e-10 * scale)
-    np.testing.assert_allclose(Y, ref.y[0], rtol=0, atol=1e-10 * scale * horizon)
+    # 10× the reference's tolerance (measured 4.9e-14, 5.8e-14 of the scale)
+    np.testing.assert_allclose(y, ref.y[1], rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(Y, ref.y[0], rtol=0, atol=1e-11 * scale * horizon)
     if c < 0.0:
         assert math.isfinite(t_stop)
-        assert abs(float(slip(t_stop, y0, c, beta, alpha)[1])) < 1e-12 * y0
+        # the closed form at its own stop time: round-off of y0 (measured 4.8e-17)
+        assert abs(float(slip(t_stop, y0, c, beta, alpha)[1])) < 16 * np.finfo(float).eps * y0
     else:
         assert math.isinf(t_stop)
 
@@ -106,10 +108,11 @@ def test_held_input_with_drag_is_the_exact_piecewise_solution():
             return list(grid[1:-1])
     ref = solve(dev, Held(), grid, omega0=0.0, method="numeric")
     scale = np.max(np.abs(ref.omega))
-    np.testing.assert_allclose(w, ref.omega, rtol=0, atol=1e-10 * scale)
-    np.testing.assert_allclose(th, ref.theta, rtol=0, atol=1e-10 * np.max(np.abs(ref.theta)))
-    np.testing.assert_allclose(work, ref.work, rtol=0, atol=1e-9 * np.max(np.abs(ref.work)))
-    np.testing.assert_allclose(diss, ref.dissipated, rtol=0, atol=1e-9 * ref.dissipated[-1])
+    # 10× the numeric reference's tolerance (measured 1.0e-13 to 1.6e-13)
+    np.testing.assert_allclose(w, ref.omega, rtol=0, atol=1e-11 * scale)
+    np.testing.assert_allclose(th, ref.theta, rtol=0, atol=1e-11 * np.max(np.abs(ref.theta)))
+    np.testing.assert_allclose(work, ref.work, rtol=0, atol=1e-11 * np.max(np.abs(ref.work)))
+    np.testing.assert_allclose(diss, ref.dissipated, rtol=0, atol=1e-11 * ref.dissipated[-1])
 
 
 def test_the_reference_uses_the_closed_form_coastdown_with_drag():
@@ -118,9 +121,9 @@ def test_the_reference_uses_the_closed_form_coastdown_with_drag():
     closed = solve(dev, zero_profile(), t, omega0=120.0)
     numeric = solve(dev, zero_profile(), t, omega0=120.0, method="numeric")
     assert closed.method == "closed_form" and closed.n_events == numeric.n_events == 1
-    # DOP853 at rtol 1e-12 over ~6e2 rad: 1e-9 relative
-    np.testing.assert_allclose(closed.omega, numeric.omega, rtol=0, atol=1e-9 * 120.0)
-    np.testing.assert_allclose(closed.dissipated, numeric.dissipated, rtol=0, atol=1e-9 * closed.dissipated[-1])
+    # DOP853 at rtol 1e-12: 10× that (measured 1.7e-13, 2.6e-13)
+    np.testing.assert_allclose(closed.omega, numeric.omega, rtol=0, atol=1e-11 * 120.0)
+    np.testing.assert_allclose(closed.dissipated, numeric.dissipated, rtol=0, atol=1e-11 * closed.dissipated[-1])
     assert closed.stuck[-1] and not closed.stuck[0]
     with pytest.raises(ParameterError, match="coast-downs only"):
         solve(dev, build_profile({}), t, method="closed_form")
@@ -133,13 +136,13 @@ def test_the_reference_uses_the_closed_form_coastdown_with_drag():
 ], ids=["drag", "drag+coulomb", "drag+b+coulomb"])
 def test_mujoco_native_drag_matches_the_closed_form(device):
     """MuJoCo's polynomial joint damping with RK4 at 1 ms, the stop located: within 1e-9 of
-    max ω (RK4's local error (h/τ)⁵ with τ = I/(kω0) = 3 s is ~1e-16 per step; 1e-9 leaves
-    room for round-off over 12000 steps and for the located stop)."""
+    max ω (RK4's local error (h/τ)⁵ with τ = I/(kω0) = 3 s is ~1e-16 per step: what is left
+    is the round-off of 12000 steps, at most 4·n·ε, 1.1e-11 of ω0; measured 2.3e-15)."""
     sim = Simulation(t_end=12.0, omega0=60.0)
     traj = simulate(device, zero_profile(), sim)
     _, w = coastdown(traj.t, inertia=device.inertia, damping=device.damping,
                      friction=device.friction, drag=device.drag, omega0=60.0)
-    assert np.max(np.abs(traj.omega - w)) <= 1e-9 * 60.0
+    assert np.max(np.abs(traj.omega - w)) <= 4 * sim.n_steps * np.finfo(float).eps * 60.0
     if device.friction:
         t_stop = stop_time(inertia=device.inertia, damping=device.damping, friction=device.friction,
                            drag=device.drag, omega0=60.0)

@@ -126,7 +126,8 @@ def test_mujoco_bank_equals_simulate():
         _, _, rows = _fast(profiles, dev, sim, bank=True)
         for j, p in enumerate(profiles):
             ref = metric_row(session_metrics(simulate(dev, p, sim)), 3)
-            np.testing.assert_allclose(rows[j], ref, rtol=1e-10, atol=1e-10)
+            # round-off only (measured 3.5e-15 relative, 9e-14 absolute)
+            np.testing.assert_allclose(rows[j], ref, rtol=1e-13, atol=1e-12)
 
 
 def test_fatigue_lowers_each_reps_peak_power_in_the_population():
@@ -140,7 +141,7 @@ def test_fatigue_lowers_each_reps_peak_power_in_the_population():
     peaks = rows[:, [metric_columns(4).index(f"rep{r}_peak_power") for r in range(1, 5)]]
     starts = [int(round(s / sim.dt)) for s in (2.0 + 3.0 * np.arange(1, 4) + 2.0 * np.arange(0, 3))]
     assert np.all(omega[starts] == 0.0)
-    np.testing.assert_allclose(peaks[0], peaks[0, 0], rtol=1e-12)
+    np.testing.assert_allclose(peaks[0], peaks[0, 0], rtol=1e-14)   # round-off (measured 6.7e-16)
     for row in peaks[1:]:
         assert np.all(np.diff(row) < 0)
     ratio = peaks[1, 1:] / peaks[1, :-1]
@@ -158,11 +159,13 @@ def test_braking_returns_energy_and_slows_the_wheel_faster_than_coasting():
     assert np.all(tau[window, 0] * omega[window, 0] == 0.0)
     k = int(round(3.0 / sim.dt))
     # Both slip forward (same Coulomb torque): I·dΔω/dt = τ_brake − b·Δω, so the braked wheel
-    # is slower by the brake's impulse, damped: Δω(3 s) = ∫ τ_brake(t)·e^{−b(3 − t)/I} dt / I.
-    t = sim.times[:k]
-    decay = np.exp(-dev.damping / dev.inertia * (3.0 - t))
-    expected = np.sum((tau[:k, 0] - tau[:k, 1]) * decay) * sim.dt / dev.inertia
-    assert omega[k, 0] - omega[k, 1] == pytest.approx(expected, rel=1e-2)
+    # is slower by the brake's impulse, damped: Δω(3 s) = ∫ τ_brake(t)·e^{−b(3 − t)/I} dt / I,
+    # the held torque of each step times the decay's exact integral over it: round-off
+    # (a left sum of the decay was off by b·h/(2I) = 8.3e-5)
+    t, c, h = sim.times[:k], dev.damping / dev.inertia, sim.dt
+    decay = np.exp(-c * (3.0 - t - h)) * -np.expm1(-c * h) / c
+    expected = np.sum((tau[:k, 0] - tau[:k, 1]) * decay) / dev.inertia
+    assert omega[k, 0] - omega[k, 1] == pytest.approx(expected, rel=1e-10)
     decel = (omega[int(round(2.0 / sim.dt))] - omega[k]) / 1.0   # mean over the braking phase, rad/s²
     assert decel[1] > decel[0] + 2.0
 
@@ -225,7 +228,7 @@ def test_population_in_mujoco_matches_the_fast_path(tmp_path):
     config, spec = load_population(None, ["t_end=2.0", "integrator=euler"])
     spec = spec.replace(n=6, chunk=4, check_users=2)
     fast, mj = (run_population(config, spec, mujoco=m, workers=1) for m in (False, True))
-    assert mj.check["passed"] and mj.check["max_run_metric_difference"] < 1e-10
+    assert mj.check["passed"] and mj.check["max_run_metric_difference"] < 1e-13   # measured 1.7e-15
     for name in ("work", "peak_omega"):
         a, b = fast.summary.as_dict()[name]["mean"], mj.summary.as_dict()[name]["mean"]
         assert a == pytest.approx(b, rel=1e-3)

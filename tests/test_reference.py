@@ -2,8 +2,8 @@
 
 How the tolerances follow from the numerics:
 - closed forms are evaluated to ~1e-15 relative (series where they would cancel), so
-  two closed-form routes agree to 1e-13 and the closed-form path of `solve` matches
-  the public closed forms to 1e-10 with a wide margin;
+  two closed-form routes agree to 1e-13, and so does the closed-form path of `solve`
+  with the public closed forms (measured 5e-16; `RTOL`);
 - DOP853 at rtol = atol = 1e-12 over ~10^3 steps keeps a global error of ~1e-12
   relative (measured 3e-13 on the seed workout); the checks use the scipy-style norm
   |y − y_true| / (atol + rtol·|y_true|) ≤ 1 with rtol = 1e-10 and an atol of 1e-10
@@ -12,7 +12,9 @@ How the tolerances follow from the numerics:
   on each output interval, ~1e-16) or DOP853's error (~1e-12 relative): 1e-10 of
   ∫|P| dt leaves a factor 100;
 - convergence orders are fitted where the error is ≥ 1e-10, far above round-off
-  (~1e-13 after 10^3 steps), so the fitted order is clean to ±0.01.
+  (~1e-13 after 10^3 steps), so the fitted order is clean (measured within 0.005 for
+  Euler, 0.022 for RK4, still leaving its pre-asymptotic range at 0.1 s): held to ±0.02
+  and ±0.05.
 """
 
 from __future__ import annotations
@@ -33,6 +35,9 @@ from flywheel_mj.reference import (coastdown, constant_torque, fixed_rk4, phi, p
 SEED = Device()
 T_SEED = np.arange(8001) * 1e-3
 METHODS = ("closed_form", "numeric")
+#: the scaled error's rtol of each method of `solve` against the closed forms: round-off
+#: for the closed forms' own path, 100× DOP853's tolerance for the numeric one
+RTOL = {"closed_form": 1e-13, "numeric": 1e-10}
 
 
 def scaled_error(y, y_true, *, rtol=1e-10, atol=None):
@@ -125,7 +130,8 @@ def test_solve_constant_torque(method):
     dev, t = SEED, np.linspace(0, 5, 501)
     sol = solve(dev, PulseTrain(ConstantPulse(1.0, 100.0), (0.0,)), t, method=method)
     th, w = constant_torque(t, inertia=dev.inertia, damping=dev.damping, tau=1.0 - dev.friction)
-    assert scaled_error(sol.omega, w) < 1 and scaled_error(sol.theta, th) < 1
+    rtol = RTOL[method]
+    assert scaled_error(sol.omega, w, rtol=rtol) < 1 and scaled_error(sol.theta, th, rtol=rtol) < 1
     assert not sol.stuck.any() and sol.n_events == 0
 
 
@@ -137,7 +143,8 @@ def test_solve_coastdown_stops_at_stop_time(method, b):
     sol = solve(dev, zero_profile(), t, omega0=w0, method=method)
     ts = stop_time(inertia=dev.inertia, damping=b, friction=dev.friction, omega0=w0)
     th, w = coastdown(t, inertia=dev.inertia, damping=b, friction=dev.friction, omega0=w0)
-    assert scaled_error(sol.omega, w) < 1 and scaled_error(sol.theta, th) < 1
+    rtol = RTOL[method]
+    assert scaled_error(sol.omega, w, rtol=rtol) < 1 and scaled_error(sol.theta, th, rtol=rtol) < 1
     assert np.array_equal(sol.stuck, t >= ts) and np.all(sol.omega[t >= ts] == 0.0)
     assert sol.n_events == 1
 
@@ -150,7 +157,8 @@ def test_solve_sine_pulse(method, b):
     sol = solve(dev, PulseTrain(SinePulse(1.8, 2.0), (0.0,)), t, omega0=1.0, method=method)
     th, w = sine_pulse(t, inertia=dev.inertia, damping=b, amplitude=1.8, duration=2.0,
                        bias=-dev.friction, omega0=1.0)
-    assert scaled_error(sol.omega, w) < 1 and scaled_error(sol.theta, th) < 1
+    rtol = RTOL[method]
+    assert scaled_error(sol.omega, w, rtol=rtol) < 1 and scaled_error(sol.theta, th, rtol=rtol) < 1
 
 
 @pytest.mark.parametrize("mode", ["closed_form", "numeric", "held"])
@@ -280,8 +288,8 @@ def test_baseline_convergence_orders():
         assert errs[-1] > 1e-10                 # well above round-off
         return np.log2(errs[:-1] / errs[1:])
 
-    assert np.all(np.abs(orders(tutorial_euler, [0.02, 0.01, 0.005, 0.0025]) - 1.0) < 0.1)
-    assert np.all(np.abs(orders(fixed_rk4, [0.1, 0.05, 0.025, 0.0125]) - 4.0) < 0.3)
+    assert np.all(np.abs(orders(tutorial_euler, [0.02, 0.01, 0.005, 0.0025]) - 1.0) < 0.02)
+    assert np.all(np.abs(orders(fixed_rk4, [0.1, 0.05, 0.025, 0.0125]) - 4.0) < 0.05)
 
 
 def test_naive_sign_ode_chatters_where_the_reference_sticks():
