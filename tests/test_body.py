@@ -28,8 +28,9 @@ def test_pose_follows_handle_feet_fixed_limits(traj, name):
     for x in xs:
         q = poser.pose(x)
         err = poser.errors(q, x)
-        # the IK converges to 1e-6 m; 5 mm (end effector) and 2 mm (feet) are the issue's bounds
-        assert err[:-2].max() < 5e-3 and err[-2:].max() < 2e-3, (x, err)
+        # the IK converges to 1e-6 m (5 mm and 2 mm are what a clip needs): held to ten times
+        # its tolerance (measured 1.4e-6 m and 8.1e-7 m)
+        assert err.max() < 1e-5, (x, err)
         assert np.all(q[adr] >= lo - 1e-12) and np.all(q[adr] <= hi + 1e-12)
 
 
@@ -52,11 +53,12 @@ def test_the_knee_extension_pays_out_the_cam_s_arc(traj):
         q = poser.pose(float(x))
         # tibiarx is the knee's flexion: it falls as the knee extends
         assert np.allclose(q0[knee] - q[knee], x / ex.cam_radius, rtol=0, atol=1e-5), x
-        assert np.allclose(q[:3], ex.pelvis, rtol=0, atol=1e-5)
+        assert np.allclose(q[:3], ex.pelvis, rtol=0, atol=1e-7)   # held by its task: 3.1e-9
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
         for sole, kn in (("lsole", "lknee"), ("rsole", "rknee")):
-            assert abs(d.site_xpos[m.site(sole).id][1] - d.site_xpos[m.site(kn).id][1]) < 1e-5
+            # the ankles' circles in the knees' sagittal planes, to the IK's 1e-6 m (7.9e-8)
+            assert abs(d.site_xpos[m.site(sole).id][1] - d.site_xpos[m.site(kn).id][1]) < 1e-6
 
 
 @pytest.mark.parametrize("name", ["squat", "row", "knee_extension"])
@@ -89,7 +91,8 @@ def test_static_ground_reaction(traj, name):
             back = np.array([-shank[2], 0.0, shank[0]]) / np.linalg.norm(shank)   # −(ŷ × shank)/ℓ
             pull += 0.5 * T * ex.cam_radius / np.linalg.norm(shank) * back
     expected = np.array([0.0, 0.0, weight]) - pull
-    assert np.allclose(res[:3], expected, rtol=0, atol=1e-6 * np.linalg.norm(expected))
+    # exact statics: round-off (measured 2e-16 relative)
+    assert np.allclose(res[:3], expected, rtol=0, atol=1e-12 * np.linalg.norm(expected))
 
 
 def test_the_lever_turns_each_knee_by_half_the_cam_s_torque(traj):
@@ -111,7 +114,8 @@ def test_the_lever_turns_each_knee_by_half_the_cam_s_torque(traj):
             tau, _ = inverse(ex, q, zero, zero, T)
             # the knee flexes with tibiarx > 0: the pad pushes it to flex, so the muscles'
             # torque is an extending one, −T·R/2 along tibiarx
-            assert np.allclose(tau[dofs] - base[dofs], -0.5 * T * ex.cam_radius, rtol=1e-9, atol=0), (x, T)
+            # round-off of a difference of ~1e3 N m sums (measured 5.7e-12 relative)
+            assert np.allclose(tau[dofs] - base[dofs], -0.5 * T * ex.cam_radius, rtol=1e-10, atol=0), (x, T)
 
 
 def test_render_body_differs_and_moves(traj):

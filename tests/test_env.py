@@ -348,7 +348,9 @@ def test_yoyo_accessors_follow_the_strap_geometry():
         assert physics.paid_out_rate() == pytest.approx(p1 * omega, rel=0, abs=4 * eps * r0 * abs(omega))
         assert physics.strap_stretch() == pytest.approx(s, rel=0, abs=16 * eps * length)
         assert physics.strap_stretch_rate() == pytest.approx(sdot, rel=1e-13, abs=1e-13)
-        assert physics.strap_tension() == pytest.approx(max(0.0, k_s * s + c_s * sdot), rel=1e-9, abs=1e-9)
+        # k·s + c·ṡ from the bounds above: k·16εL + c·1e-13 and 1e-13 relative (measured: equal)
+        assert physics.strap_tension() == pytest.approx(max(0.0, k_s * s + c_s * sdot), rel=1e-13,
+                                                        abs=k_s * 16 * eps * length + c_s * 1e-13)
         assert physics.strap_torque() == pytest.approx(physics.strap_lever_arm() * physics.strap_tension(),
                                                        rel=1e-15, abs=0)
         assert physics.power() == physics.user_force() * v
@@ -392,7 +394,7 @@ def test_yoyo_phases_rewards_and_reps():
             expected = tol(power - 40.0, 4.0, 20.0)
         else:
             expected = tol(-power - 0.9 * con_work / con_time, 4.0, 20.0)
-        assert step.reward == pytest.approx(expected, rel=1e-9, abs=1e-12), k
+        assert step.reward == pytest.approx(expected, rel=1e-12, abs=1e-14), k   # 8.5e-14, 3e-15
     assert task.completed_reps[0][0] == pytest.approx(con_work / con_time, rel=1e-12)
     rewards = np.array([r[3].reward for r in rows])
     assert rewards[:n_con].max() > 0.9 and rewards[n_con:n_con + n_ecc].max() > 0.5

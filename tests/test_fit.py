@@ -147,10 +147,14 @@ def test_fit_command_reads_a_trajectory_csv_as_is(tmp_path, capsys, commands):
     assert cli.main(["fit", str(csv_path), "--out", str(out), "--write-config", str(cfg)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["fit.png", "summary.json"]
     summary = json.loads((out / "summary.json").read_text())
-    for n in RIGID:   # noise-free MuJoCo data: the ODE matches it to ~1e-5 relative
-        assert summary["fit"]["estimates"][n]["value"] == pytest.approx(getattr(TRUTH, n), rel=1e-4)
+    # noise-free MuJoCo data, its events located: what is left is each parameter's share of
+    # a tiny mismatch, least for the inertia that every rep shows (measured 2.0e-7, 1.3e-6,
+    # 2.0e-5), held to about 5 times that
+    bounds = {"inertia": 1e-6, "damping": 1e-5, "friction": 1e-4}
+    for n in RIGID:
+        assert summary["fit"]["estimates"][n]["value"] == pytest.approx(getattr(TRUTH, n), rel=bounds[n])
     fitted = load_config(cfg)
-    assert fitted.device.inertia == pytest.approx(0.18, rel=1e-4)
+    assert fitted.device.inertia == pytest.approx(0.18, rel=bounds["inertia"])
     assert "inertia" in capsys.readouterr().out
 
 

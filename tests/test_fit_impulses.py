@@ -257,4 +257,5 @@ def test_block_arrow_solve_equals_the_dense_solve():
     HLG = np.stack([H[k * q:(k + 1) * q, S * q:] for k in range(S)])
     xL, xG = schur_solve(HLL, HLG, H[S * q:, S * q:], b[:S * q].reshape(S, q, m), b[S * q:])
     x = np.linalg.solve(H, b)
-    assert np.allclose(np.concatenate([xL.reshape(S * q, m), xG]), x, rtol=1e-10, atol=1e-12)
+    # two factorisations of one well-conditioned matrix (κ ≈ 46): κ·ε ≈ 1e-14, measured 7.4e-15
+    assert np.allclose(np.concatenate([xL.reshape(S * q, m), xG]), x, rtol=1e-12, atol=1e-14)

@@ -260,8 +260,11 @@ def test_stiff_strap_converges_to_the_variable_radius_rigid_limit(name):
         dev = dev.replace(strap_damping=critical_damping(dev))
         sol = solve_strap(dev, pull, t)
         errs.append(float(np.max(np.abs(sol.omega - rigid.omega))))
-    assert errs[1] < 1e-3 * np.max(np.abs(rigid.omega))
-    assert errs[0] / errs[1] == pytest.approx(10.0, rel=0.05)
+    # the stiff strap lags the rigid limit by a stretch ∝ 1/k (measured 5.6e-7 of max ω at
+    # 1e7 N/m), to first order: the next term, relative 1/k, is what the ratio misses
+    # (measured 9.3e-5)
+    assert errs[1] < 1e-5 * np.max(np.abs(rigid.omega))
+    assert errs[0] / errs[1] == pytest.approx(10.0, rel=1e-3)
 
 
 def test_rigid_limit_on_a_plain_drum_is_the_rigid_device():
@@ -272,7 +275,8 @@ def test_rigid_limit_on_a_plain_drum_is_the_rigid_device():
     for kw in (dict(), dict(input="held", dt=1e-3)):
         a = solve(rigid_limit(dev), rigid_torque_profile(pull, dev), t, **kw)
         b = rigid_strap(dev, pull, t, **kw)
-        assert rel_err(b.omega, a.omega) < 1e-10 and np.array_equal(a.stuck, b.stuck)
+        # 10× the solvers' tolerance 1e-12 (measured 1.6e-14 and 5.1e-14)
+        assert rel_err(b.omega, a.omega) < 1e-11 and np.array_equal(a.stuck, b.stuck)
 
 
 @pytest.mark.parametrize("input_mode", ["continuous", "held"])
@@ -289,8 +293,11 @@ def test_fast_path_equals_the_plain_integration(input_mode, turnaround):
     assert fast.n_fast > 1000 and plain.n_fast == 0
     assert [k for _, k in fast.events] == [k for _, k in plain.events]
     assert np.allclose([t for t, _ in fast.events], [t for t, _ in plain.events], rtol=0, atol=1e-9)
+    # against DOP853 at rtol 1e-11: 100× that where the input's pieces are integrated
+    # (continuous, measured 7.1e-11), 1e-11 where each held step is one phase (measured 6.6e-13)
+    bound = 1e-9 if input_mode == "continuous" else 1e-11
     for name in ("x", "v", "theta", "omega", "work", "dissipated_axle", "work_stop", "tension"):
-        assert rel_err(getattr(fast, name), getattr(plain, name)) < 1e-9, name
+        assert rel_err(getattr(fast, name), getattr(plain, name)) < bound, name
     assert "end_stop" in {k for _, k in fast.events}
 
 

@@ -120,7 +120,9 @@ def test_constant_pull_matches_the_linear_closed_form(b, model):
     # rung down by 1 s: the quasi-static tension (M F + m b ω/r)/(m + M), M = I/r²
     m, r, M = dev.handle_mass, dev.pulley_radius, dev.inertia / dev.pulley_radius ** 2
     quasi = (M * 15.0 + m * b * sol.omega[-1] / r) / (m + M)
-    assert sol.tension[-1] == pytest.approx(quasi, rel=1e-6)
+    # the ringing is gone (e^-127); what is left is the quasi-static form's neglect of the
+    # slow acceleration's own rate (measured 3.6e-9 with b = 0.03, 2.5e-14 without)
+    assert sol.tension[-1] == pytest.approx(quasi, rel=1e-7)
 
 
 @pytest.mark.parametrize("b", [0.0, 0.03])
@@ -162,7 +164,7 @@ def test_tension_rings_at_the_closed_form_frequency(c):
     zc = zero_crossings(t, sol.tension)
     assert zc.size >= 8
     half_period = np.polyfit(np.arange(zc.size), zc, 1)[0]
-    assert math.pi / half_period == pytest.approx(wd, rel=1e-7)
+    assert math.pi / half_period == pytest.approx(wd, rel=1e-8)   # measured 2.6e-9 (c = 50)
     if c == 0:
         assert wd == natural_frequency(dev)
     else:
@@ -170,7 +172,7 @@ def test_tension_rings_at_the_closed_form_frequency(c):
         pair = solve_strap(dev, zero_profile(), [0.011, 0.011 + period], x0=AWAY["x0"] + 0.01,
                            theta0=AWAY["theta0"], strap_length=math.inf)
         assert pair.tension[1] / pair.tension[0] == pytest.approx(
-            math.exp(-2 * math.pi * zeta / math.sqrt(1 - zeta ** 2)), rel=1e-7)
+            math.exp(-2 * math.pi * zeta / math.sqrt(1 - zeta ** 2)), rel=1e-9)   # measured 3.5e-11
 
 
 # ---------------------------------------------------------------- the seed scenario
@@ -221,9 +223,11 @@ def test_yoyo_turnaround(seed_runs):
         assert np.all(w_sign == w_sign[0]) and w_sign[0] != 0
         pair = solve_strap(DEV, PULLS, [t1 - 1e-10, t1 + 1e-10])
         jump = 2 * r * abs(pair.omega[0])
-        assert pair.stretch_rate[1] - pair.stretch_rate[0] == pytest.approx(jump, rel=1e-6)
+        # the jump plus the continuous change over the 2e-10 s between the pair (measured
+        # 2.5e-8 and 1.5e-8 of it)
+        assert pair.stretch_rate[1] - pair.stretch_rate[0] == pytest.approx(jump, rel=1e-7)
         if not pair.slack.any():
-            assert pair.tension[1] - pair.tension[0] == pytest.approx(c * jump, rel=1e-6)
+            assert pair.tension[1] - pair.tension[0] == pytest.approx(c * jump, rel=1e-7)
     t1 = sol.turnarounds[0]                                        # ω > 0: handle outbound
     assert 2.0 < t1 < 2.2 and sol.omega[np.searchsorted(T8, t1)] > 0
     before, after = (T8 > t1 - 0.05) & (T8 < t1), (T8 > t1) & (T8 < t1 + 0.05)
@@ -278,7 +282,9 @@ def test_stiff_strap_converges_to_the_rigid_limit():
         err = float(np.max(np.abs(sol.omega - rigid.omega)))
         assert err <= 3 * m * M * fdot / ((m + M) ** 2 * r * k)
         errs.append(err)
-    assert errs[0] / errs[1] == pytest.approx(10.0, rel=0.02)
+    # the error is 1/k to first order; the next term, relative 1/k, is what is left
+    # (measured 1.4e-6)
+    assert errs[0] / errs[1] == pytest.approx(10.0, rel=1e-4)
 
 
 # ---------------------------------------------------------------- held input
