@@ -286,41 +286,38 @@ class EventStepper:
         sensor values."""
         lay = self.lay
         rec = lay.strap_record
-        x = states[..., lay.state_qpos + self.slide_qpos]
-        none = np.zeros(states.shape[:-1])
-        push = none
-        if self.stop_ab is not None and self.strap:
-            # a_ref − a_unc of the limit, a_unc = (F − T)/m on the slide (no other force there)
-            b_s, k_s = self.stop_ab
-            v = states[..., lay.state_qvel + self.slide_dof]
-            a_unc = (sensors[..., self.force_adr] - sensors[..., self.tension_adr]) / self.slide_mass
-            push = -b_s * v - k_s * x - a_unc
-        return {"omega": states[..., lay.state_qvel + self.dof],
-                "theta": states[..., lay.state_qpos + self.qpos],
-                "g": sensors[..., self.g_adr] if self.strap else none,
-                "torque": sensors[..., self.torque_adr].sum(axis=-1),
-                "x": x, "push": push,
-                "tbar": states[..., rec], "gbar": states[..., rec + 2]}
+        return self._event_values(
+            x=states[..., lay.state_qpos + self.slide_qpos], v=states[..., lay.state_qvel + self.slide_dof],
+            force=sensors[..., self.force_adr], tension=sensors[..., self.tension_adr],
+            omega=states[..., lay.state_qvel + self.dof], theta=states[..., lay.state_qpos + self.qpos],
+            g=sensors[..., self.g_adr], torque=sensors[..., self.torque_adr].sum(axis=-1),
+            tbar=states[..., rec], gbar=states[..., rec + 2], zero=np.zeros(states.shape[:-1]))
 
     def sample(self, data: mujoco.MjData) -> dict:
         """`samples` of the current state (its sensors as the last mj_forward left them), in
-        floats read from `data` itself: the same arithmetic, in the same order, as
-        `samples` (tested equal), without the state's copy and numpy's per-call cost."""
+        floats read from `data` itself (no copy of the state, none of numpy's per-call
+        cost), through the same arithmetic (tested equal)."""
         qpos, qvel, sens = data.qpos, data.qvel, data.sensordata
-        x = float(qpos[self.slide_qpos])
-        push = 0.0
-        if self.stop_ab is not None and self.strap:
-            b_s, k_s = self.stop_ab
-            a_unc = (float(sens[self.force_adr]) - float(sens[self.tension_adr])) / self.slide_mass
-            push = -b_s * float(qvel[self.slide_dof]) - k_s * x - a_unc
         torque = float(sens[self.torque_adr[0]])
         for adr in self.torque_adr[1:]:
             torque += float(sens[adr])
         rec = self.lay.strap_record - self.lay.state_plugin
         plugin = data.plugin_state
-        return {"omega": float(qvel[self.dof]), "theta": float(qpos[self.qpos]),
-                "g": float(sens[self.g_adr]) if self.strap else 0.0, "torque": torque,
-                "x": x, "push": push, "tbar": float(plugin[rec]), "gbar": float(plugin[rec + 2])}
+        return self._event_values(
+            x=float(qpos[self.slide_qpos]), v=float(qvel[self.slide_dof]),
+            force=float(sens[self.force_adr]), tension=float(sens[self.tension_adr]),
+            omega=float(qvel[self.dof]), theta=float(qpos[self.qpos]), g=float(sens[self.g_adr]),
+            torque=torque, tbar=float(plugin[rec]), gbar=float(plugin[rec + 2]), zero=0.0)
+
+    def _event_values(self, *, x, v, force, tension, omega, theta, g, torque, tbar, gbar, zero):
+        """The samples' dict from the raw quantities (arrays, or floats for one state)."""
+        push = zero
+        if self.stop_ab is not None and self.strap:
+            # a_ref − a_unc of the limit, a_unc = (F − T)/m on the slide (no other force there)
+            b_s, k_s = self.stop_ab
+            push = -b_s * v - k_s * x - (force - tension) / self.slide_mass
+        return {"omega": omega, "theta": theta, "g": g if self.strap else zero, "torque": torque,
+                "x": x, "push": push, "tbar": tbar, "gbar": gbar}
 
     # -- one grid step ------------------------------------------------------------------
     def step(self, data: mujoco.MjData, k: int) -> None:

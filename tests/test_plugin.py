@@ -15,6 +15,7 @@ from flywheel_mj.driver import (CONTROL_SPEC, Layout, configure, control_matrix,
 from flywheel_mj.model import compile_model, device_path, scene_path, strap_config
 from flywheel_mj.params import Device, Simulation
 from flywheel_mj.profiles import PulseTrain, SinePulse, seed_workout
+from roundoff import step_impulse_error
 
 EPS = np.finfo(float).eps
 STRAP = Device(mode="strap", damping=0.0, friction=0.0)
@@ -86,11 +87,10 @@ def test_recorded_tension_is_what_rk4_applied_to_the_handle():
     sim = Simulation(t_end=6.0, input="continuous")
     from flywheel_mj.driver import simulate
     traj = simulate(STRAP, PULLS, sim)
-    lhs = STRAP.handle_mass * np.diff(traj.v) / sim.dt
-    rhs = traj.force_step - traj.tension_step + traj.stop_step
-    bound = 16 * EPS * STRAP.handle_mass * (np.abs(traj.v[1:]) + np.abs(traj.v[:-1]) + 1e-3) / sim.dt
-    bound = bound + 16 * EPS * (np.abs(traj.force_step) + np.abs(traj.tension_step) + traj.stop_step)
-    assert np.all(np.abs(lhs - rhs) <= bound)
+    error, bound = step_impulse_error(STRAP.handle_mass, traj.v, sim.dt,
+                                      traj.force_step - traj.tension_step + traj.stop_step,
+                                      traj.force_step, traj.tension_step, traj.stop_step, floor=1e-3)
+    assert np.all(error <= bound)
     clear = np.minimum(traj.x[1:], traj.x[:-1]) > 2 * sim.dt * np.max(np.abs(traj.v))
     assert clear.sum() > 0.5 * len(clear) and np.all(traj.stop_step[clear] == 0.0)
     assert np.all(traj.stop_step >= 0.0) and traj.stop_step.max() > 10.0 * np.max(traj.force_step)
@@ -99,9 +99,8 @@ def test_recorded_tension_is_what_rk4_applied_to_the_handle():
     # of the two speeds (16 ulp each) and of the stage sums, whose floor is the run's scale
     # (measured: at most 3.7e-15 = 17 ulp of max|τ̄|, 6e-16 N m on the first step, where τ̄ is
     # 1e-3 N m; held to 64 ulp of max|τ̄|)
-    lhs = STRAP.inertia * np.diff(traj.omega) / sim.dt
-    bound = 16 * EPS * STRAP.inertia * (np.abs(traj.omega[1:]) + np.abs(traj.omega[:-1])) / sim.dt
-    assert np.all(np.abs(lhs - traj.tau_step) <= bound + 64 * EPS * np.max(np.abs(traj.tau_step)))
+    error, bound = step_impulse_error(STRAP.inertia, traj.omega, sim.dt, traj.tau_step)
+    assert np.all(error <= bound + 64 * EPS * sim.dt * np.max(np.abs(traj.tau_step)))
 
 
 def test_rk4_stages_see_the_input_at_their_own_times():

@@ -11,6 +11,7 @@ from flywheel_mj.driver import initial_state, simulate
 from flywheel_mj.model import compile_model
 from flywheel_mj.params import Device, ParameterError, Simulation
 from flywheel_mj.profiles import PulseTrain, SinePulse, zero_profile
+from roundoff import step_impulse_error
 from flywheel_mj.studies.strap import pluck_frequency
 
 STRAP = Device(mode="strap")
@@ -51,11 +52,10 @@ def test_energy_balance_closes(model):
     stop = traj.stop_step if len(traj.stop_step) else np.zeros(len(traj.force_step))
     assert stop.max() > 0.0
     # to the round-off of the two speeds and of the records (measured 7.4e-17 N s)
-    eps = np.finfo(float).eps
-    bound = 16 * eps * STRAP.handle_mass * (np.abs(traj.v[1:]) + np.abs(traj.v[:-1])) + 16 * eps * traj.dt * (
-        np.abs(traj.force_step) + np.abs(traj.tension_step) + stop)
-    lhs = STRAP.handle_mass * np.diff(traj.v)
-    assert np.all(np.abs(lhs - traj.dt * (traj.force_step - traj.tension_step + stop)) <= bound)
+    error, bound = step_impulse_error(STRAP.handle_mass, traj.v, traj.dt,
+                                      traj.force_step - traj.tension_step + stop,
+                                      traj.force_step, traj.tension_step, stop)
+    assert np.all(error <= bound)
     # Friction never feeds the wheel, except within a step where ω changes sign: there the
     # step's mean friction torque times its mean ω may come out slightly negative, by at
     # most τ_c·h·|Δω| (one step's friction impulse over the crossing).
