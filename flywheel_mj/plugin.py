@@ -41,16 +41,15 @@ def library_path() -> Path:
         path = here / f"_plugin{suffix}"
         if path.is_file():
             return path
-    try:
-        import importlib.metadata as metadata
-        files = metadata.distribution("flywheel-mj").files or ()
-    except Exception:  # noqa: BLE001 - no installed distribution: the error below says so
-        files = ()
-    for entry in files:
-        if entry.name.startswith("_plugin") and entry.parent.name == "flywheel_mj":
-            path = Path(str(entry.locate()))
-            if path.is_file():
-                return path
+    # every distribution of that name on sys.path: a checkout that `pip install .` built in
+    # holds its own flywheel_mj.egg-info (its sources only), found first from the checkout
+    import importlib.metadata as metadata
+    for dist in metadata.distributions(name="flywheel-mj"):
+        for entry in dist.files or ():
+            if entry.name.startswith("_plugin") and entry.parent.name == "flywheel_mj":
+                path = Path(str(entry.locate()))
+                if path.is_file():
+                    return path
     raise PluginUnavailable(
         f"the flywheel-mj engine plugin is not built (no _plugin*.so in {here}): "
         "reinstall with `pip install .` (needs a C compiler)")

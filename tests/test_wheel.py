@@ -120,3 +120,22 @@ def test_every_module_imports_from_the_install():
         assert Path(module.__file__).resolve().is_relative_to(PACKAGE), name
     proc = subprocess.run([sys.executable, "-m", "flywheel_mj", "--help"], capture_output=True, text=True)
     assert proc.returncode == 0 and "usage: flywheel-mj" in proc.stdout, proc.stderr
+
+
+@installed_only
+def test_a_checkout_that_shadows_the_install_loads_its_plugin(tmp_path):
+    """Python started in a checkout where `pip install .` ran imports the checkout's
+    `flywheel_mj` (no compiled plugin there), and `importlib.metadata` finds the checkout's
+    own flywheel_mj.egg-info first (its sources only): the plugin is still found, in the
+    installed distribution's files, and loads."""
+    shutil.copytree(PACKAGE, tmp_path / "flywheel_mj",
+                    ignore=shutil.ignore_patterns("_plugin*", "__pycache__"))
+    info = tmp_path / "flywheel_mj.egg-info"
+    info.mkdir()
+    (info / "PKG-INFO").write_text("Metadata-Version: 2.1\nName: flywheel-mj\nVersion: 0.0\n")
+    (info / "SOURCES.txt").write_text("flywheel_mj/__init__.py\nflywheel_mj/plugin.py\n")
+    code = ("import flywheel_mj, flywheel_mj.plugin as p; "
+            "assert flywheel_mj.__file__.startswith(%r); print(p.library_path()); p.load()" % str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert Path(out.stdout.strip()).parent == PACKAGE
